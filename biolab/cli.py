@@ -1,0 +1,149 @@
+"""The ``biolab`` command line; every subcommand calls the same public API as the notebooks.
+
+Errors from bad input print one line, ``biolab: error: …``, and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import BiolabError
+
+
+def _floats(text: str, count: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        values = ()
+    if len(values) != count:
+        raise BiolabError(f"{what} {text!r} must be {count} comma-separated numbers")
+    return values
+
+
+def _params(pairs: list[str]) -> dict:
+    """KEY=VALUE pairs to a dict, numbers converted (ints stay ints)."""
+    out = {}
+    for pair in pairs or []:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise BiolabError(f"--param {pair!r} must look like KEY=VALUE")
+        for convert in (int, float):
+            try:
+                out[key] = convert(value)
+                break
+            except ValueError:
+                continue
+        else:
+            out[key] = value
+    return out
+
+
+def _layout_params(args) -> dict:
+    params = _params(args.param)
+    if getattr(args, "n", None) is not None:
+        from .retina import layouts
+
+        if "n" not in layouts.parameters(args.layout):
+            raise BiolabError(f"layout {args.layout!r} has no count parameter n; its parameters: "
+                              f"{', '.join(layouts.parameters(args.layout))} (set them with --param KEY=VALUE)")
+        params["n"] = args.n
+    return params
+
+
+def cmd_layout(args) -> None:
+    from .retina import make_layout
+    from .viz import plot_layouts, save_png
+
+    params = _layout_params(args)
+    both = {eye: make_layout(args.layout, seed=args.seed, eye=eye, **params) for eye in ("left", "right")}
+    out = Path(args.output or f"{args.layout}_{args.eye}.csv")
+    both[args.eye].save(out)
+    png = Path(args.png or out.with_suffix(".png"))
+    save_png(plot_layouts(both["left"], both["right"]), png)
+    print(f"{both[args.eye]!r}\nwrote {out} and {png}")
+
+
+def cmd_onv(args) -> None:
+    from .eye import INTERPUPILLARY_M, Eye
+    from .render import render_onv
+
+    position = (_floats(args.position, 3, "--position") if args.position else
+                (INTERPUPILLARY_M / 2 * (1 if args.eye == "left" else -1), 0.0, 0.0))
+    theta, phi = _floats(args.gaze, 2, "--gaze") if args.gaze else (0.0, 0.0)
+    eye = Eye(side=args.eye, position=position, theta=theta, phi=phi, layout=args.layout,
+              layout_params=_params(args.param), seed=args.seed, optics=args.optics)
+    result = render_onv(args.scene, [eye], spp=args.spp, seed=args.seed, variant=args.variant)
+    result.save(args.output)
+    msg = f"{result!r}\nwrote {args.output}"
+    if args.png:
+        from .viz import save_png
+
+        save_png(result.figure(), args.png)
+        msg += f" and {args.png}"
+    print(msg)
+
+
+def cmd_demo(args) -> None:
+    from .demo import run_demo
+
+    run_demo(args.output, spp=args.spp, seed=args.seed)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="biolab", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("layout", help="write a retina layout's positions and draw both retinas")
+    p.add_argument("layout", metavar="NAME", help="layout name (see biolab.available_layouts())")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--eye", choices=("left", "right"), default="left", help="eye whose positions are written")
+    p.add_argument("--n", type=int, help="number of photoreceptors, for layouts with a count parameter n")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE", help="a layout parameter (repeatable)")
+    p.add_argument("-o", "--output", help="positions file, .csv or .npy (default NAME_EYE.csv)")
+    p.add_argument("--png", help="picture of the left and right retinas (default: the output with .png)")
+    p.set_defaults(func=cmd_layout)
+
+    p = sub.add_parser("onv", help="render one eye's ONV of a scene to an npz file")
+    p.add_argument("scene", metavar="SCENE.xml", help="Mitsuba XML file or a bundled scene name")
+    p.add_argument("--layout", default="noisy_log_polar")
+    p.add_argument("--param", action="append", metavar="KEY=VALUE", help="a layout parameter (repeatable)")
+    p.add_argument("--eye", choices=("left", "right"), default="left")
+    p.add_argument("--position", metavar="X,Y,Z", help="eye centre in metres (default ±31.5 mm on x)")
+    p.add_argument("--gaze", metavar="THETA,PHI", help="gaze angles in degrees (default 0,0)")
+    p.add_argument("--optics", default="pinhole")
+    p.add_argument("--spp", type=int, default=16, help="samples per photoreceptor (default 16)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--variant", help="Mitsuba variant or mode: rgb, spectral, llvm_ad_rgb, … (default rgb)")
+    p.add_argument("-o", "--output", required=True, metavar="OUT.npz")
+    p.add_argument("--png", metavar="FILE", help="also draw the retinal response map")
+    p.set_defaults(func=cmd_onv)
+
+    p = sub.add_parser("demo", help="the main job: render the bundled scenes and draw both retinas")
+    p.add_argument("-o", "--output", default="out", help="output folder (default out/)")
+    p.add_argument("--spp", type=int, default=16)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``biolab`` command; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except BiolabError as exc:
+        print(f"biolab: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # unwritable output folders and the like
+        print(f"biolab: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("biolab: interrupted", file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,63 @@
+"""The interface every optics model implements."""
+
+from __future__ import annotations
+
+
+class Optics:
+    """(photoreceptor, aperture sample, wavelength) → world ray and weight, or vignetted.
+
+    Subclasses implement :meth:`sample` with Dr.Jit types of the active Mitsuba variant. They
+    must not branch in Python on array values: :meth:`sample` is traced once into the render
+    kernel, and ``active`` masks mark the lanes that matter.
+
+    Attributes
+    ----------
+    name:
+        Registered name.
+    needs_aperture_sample:
+        Whether :meth:`sample` uses its aperture sample (the sensor then asks the sampler for
+        one, as Mitsuba's thin-lens camera does).
+    radius_mm:
+        Radius of the eye's sphere; the retina lies on it.
+    """
+
+    name = "optics"
+    needs_aperture_sample = False
+
+    def __init__(self, radius_mm: float = 12.0):
+        self.radius_mm = float(radius_mm)
+
+    def sample(self, p_retina, aperture_sample, wavelengths, active):
+        """Trace photoreceptor rays out of the eye.
+
+        Parameters
+        ----------
+        p_retina : mi.Point3f
+            Photoreceptor positions, eye frame (+z gaze, +y up, +x the eye's left), mm.
+        aperture_sample : mi.Point2f
+            Uniform sample in [0, 1)²; (0.5, 0.5) is the chief ray through the pupil centre.
+        wavelengths : mi.Spectrum-compatible or empty
+            Wavelengths in nm in spectral variants (for dispersion); empty in RGB variants.
+        active : mi.Bool
+            Lanes to compute.
+
+        Returns
+        -------
+        origin : mi.Point3f
+            Where the world ray starts, eye frame, mm.
+        direction : mi.Vector3f
+            Its unit direction, eye frame.
+        weight : mi.Float
+            Radiometric weight of the ray (1 for an ideal pinhole).
+        valid : mi.Bool
+            False where the ray is vignetted (blocked by the iris or totally reflected).
+        """
+        raise NotImplementedError
+
+    def parameters(self) -> dict:
+        """The model's parameters, for metadata and ``repr``."""
+        return {}
+
+    def __repr__(self) -> str:
+        args = ", ".join(f"{k}={v!r}" for k, v in self.parameters().items())
+        return f"{type(self).__name__}({args})"

@@ -1,0 +1,154 @@
+"""Rendering ONVs: many eyes and poses, one kernel."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..backend import is_spectral, use_variant
+from ..errors import BiolabError, check_range
+from ..eye import Eye
+from .optic_nerve import OpticNerve
+from .scene import load_scene
+
+
+class RetinaRenderer:
+    """Renders the ONVs of a fixed number of views of one scene.
+
+    The views' retinas and optics are fixed when the renderer is made; their poses change with
+    every :meth:`render` call without a new kernel (the poses are opaque data). A renderer with
+    another number of views compiles its own kernel once.
+
+    Parameters
+    ----------
+    scene:
+        A scene name, XML path, dict or ``mi.Scene`` (see :func:`load_scene`).
+    eyes:
+        The views: a sequence of :class:`~biolab.eye.Eye` (e.g. ``Binocular()``). All must share
+        the number of photoreceptors and the optics.
+    spp:
+        Samples (rays) per photoreceptor, in [1, 65536].
+    variant:
+        Mitsuba variant or mode (``"rgb"``, ``"spectral"``); default: the active one.
+    """
+
+    def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None):
+        import mitsuba as mi
+
+        self.variant = use_variant(variant)
+        self.scene = load_scene(scene)
+        self.eyes = _check_eyes(eyes)
+        self.spp = check_range("render", "spp", spp, 1, 65536, integer=True)
+        self.mode = "spectral" if is_spectral() else "rgb"
+        first = self.eyes[0]
+        keys, retinas, index = {}, [], []
+        for eye in self.eyes:
+            key = (eye.layout, repr(sorted(eye.layout_params.items())), eye.seed, eye.side, eye.radius_mm)
+            if key not in keys:
+                keys[key] = len(retinas)
+                retinas.append(self._retina(eye))
+            index.append(keys[key])
+        if len({r.n for r in retinas}) != 1:
+            raise BiolabError("all eyes rendered together need the same number of photoreceptors; "
+                              f"got {sorted({r.n for r in retinas})}")
+        self.retinas = retinas
+        self.retina_index = np.asarray(index, dtype=np.uint32)
+        self.sensor = mi.load_dict({
+            "type": "retina", "views": len(self.eyes), "layout": first.layout, "seed": first.seed,
+            "eye": first.side, "radius": first.radius_mm, "optics": first.optics,
+            **{f"layout_{k}": v for k, v in first.layout_params.items()},
+            **{f"optics_{k}": v for k, v in first.optics_params.items()},
+            "sampler": {"type": "independent", "sample_count": self.spp},
+        })
+        self.sensor.set_retinas(retinas)
+        self.set_eyes(self.eyes)
+
+    def _retina(self, eye: Eye):
+        if self.mode != "spectral" or eye.retina.classes is not None:
+            return eye.retina
+        from ..retina import assign_classes
+
+        return assign_classes(eye.retina, seed=eye.seed)
+
+    def set_eyes(self, eyes: Sequence[Eye]) -> None:
+        """New poses for the views (same count, same retinas and optics as at construction)."""
+        eyes = _check_eyes(eyes)
+        if len(eyes) != len(self.eyes):
+            raise BiolabError(f"this renderer renders {len(self.eyes)} views; got {len(eyes)} eyes "
+                              f"(make another RetinaRenderer for another batch size)")
+        for old, new in zip(self.eyes, eyes):
+            if (old.layout, old.seed, old.side, old.optics) != (new.layout, new.seed, new.side, new.optics):
+                raise BiolabError("set_eyes changes poses only; make a new RetinaRenderer to change "
+                                  "an eye's layout, seed, side or optics")
+        self.eyes = eyes
+        self.sensor.set_poses(np.stack([e.to_world() for e in eyes]), self.retina_index)
+
+    def render(self, eyes: Sequence[Eye] | None = None, seed: int = 0) -> OpticNerve:
+        """Render every view's ONV; ``eyes`` optionally gives new poses first.
+
+        Parameters
+        ----------
+        eyes:
+            New poses for the views (see :meth:`set_eyes`).
+        seed:
+            Sampler seed; the same seed gives the same ONVs.
+        """
+        import mitsuba as mi
+
+        use_variant(self.variant)
+        if eyes is not None:
+            self.set_eyes(eyes)
+        seed = check_range("render", "seed", seed, 0, 2**32 - 1, integer=True)
+        img = np.asarray(mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed), dtype=np.float32)
+        if self.mode == "rgb":
+            onv = np.ascontiguousarray(img[..., :3].transpose(0, 2, 1).reshape(len(self.eyes), -1))
+        else:
+            classes = np.stack([self.retinas[i].classes for i in self.retina_index]).astype(np.int64)
+            onv = np.take_along_axis(img, classes[..., None], axis=2)[..., 0]
+        origins, directions = self.chief_rays()
+        return OpticNerve(onv, [self.retinas[i] for i in self.retina_index], origins, directions,
+                          np.stack([e.to_world() for e in self.eyes]), [e.side for e in self.eyes],
+                          self.mode, {"variant": self.variant, "spp": self.spp, "seed": seed,
+                                      "optics": self.eyes[0].optics})
+
+    def chief_rays(self) -> tuple[np.ndarray, np.ndarray]:
+        """(B, N, 3) world origins and directions of the rays through the pupil centre."""
+        import drjit as dr
+        import mitsuba as mi
+
+        b, n = len(self.eyes), self.retinas[0].n
+        idx = dr.arange(mi.UInt32, b * n)
+        o, d, _, _ = self.sensor.rays(idx // n, idx % n, mi.Point2f(0.5, 0.5), mi.Spectrum(550.0) if
+                                      self.mode == "spectral" else [], True)
+        return (np.asarray(o.numpy(), np.float64).T.reshape(b, n, 3),
+                np.asarray(d.numpy(), np.float64).T.reshape(b, n, 3))
+
+
+def _check_eyes(eyes) -> list[Eye]:
+    eyes = [eyes] if isinstance(eyes, Eye) else list(eyes)
+    if not eyes or not all(isinstance(e, Eye) for e in eyes):
+        raise BiolabError("eyes must be one biolab.Eye or a non-empty sequence of them (e.g. biolab.Binocular())")
+    if len({(e.optics, repr(sorted(e.optics_params.items()))) for e in eyes}) != 1:
+        raise BiolabError("all eyes rendered together must share one optics model and its parameters")
+    return eyes
+
+
+def render_onv(scene, eyes: Sequence[Eye] | Eye, spp: int = 4, seed: int = 0,
+               variant: str | None = None) -> OpticNerve:
+    """Render the ONVs of ``eyes`` looking at ``scene`` (one call, one kernel).
+
+    Parameters
+    ----------
+    scene:
+        A scene name (``"foveation"``), XML path, dict or ``mi.Scene``.
+    eyes:
+        One :class:`~biolab.eye.Eye` or several (``biolab.Binocular()``).
+    spp, seed, variant:
+        Samples per photoreceptor, sampler seed, Mitsuba variant or mode.
+
+    Returns
+    -------
+    OpticNerve
+    """
+    return RetinaRenderer(scene, eyes, spp=spp, variant=variant).render(seed=seed)

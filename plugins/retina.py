@@ -1,0 +1,158 @@
+"""The ``retina`` sensor: a Mitsuba camera whose pixels are photoreceptors on a spherical retina.
+
+Each photoreceptor casts one ray per sample: from its position on the retina, through the eye's
+optics (the pinhole by default, see :mod:`biolab.optics`), into the scene. The film has one
+pixel per photoreceptor and one row per *view* (an eye in a pose), so one ``mi.render`` call
+traces B views in one kernel. The box filter without a sample border keeps each sample in its
+own pixel: a photoreceptor's value is the mean radiance of its own rays, with no cross-talk.
+
+Per-view data (poses and which retina each view uses) are opaque Dr.Jit arrays exposed through
+``traverse`` as ``poses`` and ``retina_index``: a new pose changes data, not the kernel.
+
+Properties (XML or ``mi.load_dict``)
+------------------------------------
+``layout`` (string, ``noisy_log_polar``), ``seed`` (integer, 0), ``eye`` (``left``/``right``),
+``radius`` (float, mm, 12), ``optics`` (string, ``pinhole``), ``views`` (integer, 1),
+``to_world`` (transform, metres; the pose of every view until ``poses`` is set), and the
+layout's and optics' own parameters prefixed ``layout_`` and ``optics_``
+(``<integer name="layout_rings" value="40"/>``). A ``film`` is optional: by default the sensor
+makes an ``hdrfilm`` (RGB variants) or a ``specfilm`` with one channel per photoreceptor class
+(spectral variants) of width N and height ``views``.
+
+Example::
+
+    <sensor type="retina">
+        <string name="layout" value="noisy_log_polar"/>
+        <string name="eye" value="left"/>
+        <transform name="to_world"><lookat origin="0.0315, 0, 0" target="0.0315, 0, 1" up="0, 1, 0"/></transform>
+        <sampler type="independent"><integer name="sample_count" value="4"/></sampler>
+    </sensor>
+
+The plugin is registered for the active variant by :func:`biolab.use_variant`.
+"""
+
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+import numpy as np
+
+from biolab.errors import BiolabError
+from biolab.optics import make_optics
+from biolab.retina import make_layout
+
+
+class RetinaSensor(mi.Sensor):
+    """A spherical retina behind an eye's optics; see the module docstring."""
+
+    def __init__(self, props: mi.Properties):
+        params = {k: props[k] for k in props.keys()}
+        self.radius_mm = float(params.get("radius", 12.0))
+        views = int(params.get("views", 1))
+        if views < 1:
+            raise BiolabError(f"retina sensor: views={views} must be at least 1")
+        layout = make_layout(
+            str(params.get("layout", "noisy_log_polar")), seed=int(params.get("seed", 0)),
+            eye=str(params.get("eye", "left")), radius_mm=self.radius_mm,
+            **{k[7:]: v for k, v in params.items() if k.startswith("layout_")})
+        film = next((v for v in params.values() if isinstance(v, mi.Film)), None)
+        if film is None:
+            props["film"] = mi.load_dict(default_film(layout.n, views))
+        super().__init__(props)
+        self.optics = make_optics(str(params.get("optics", "pinhole")), radius_mm=self.radius_mm,
+                                  **{k[7:]: v for k, v in params.items() if k.startswith("optics_")})
+        self.m_needs_sample_3 = self.optics.needs_aperture_sample
+        self.set_retinas([layout])
+        pose = np.asarray(self.world_transform().matrix.numpy(), dtype=np.float64).reshape(4, 4)
+        self.set_poses(np.repeat(pose[None], views, axis=0))
+
+    # -- per-view data --------------------------------------------------------------------
+    def set_retinas(self, layouts) -> None:
+        """Set the retinas the views can use (all with the same number of photoreceptors)."""
+        n = {layout.n for layout in layouts}
+        width = self.film().size()[0]
+        if n != {width}:
+            raise BiolabError(f"retina sensor: film width {width} must equal the number of "
+                              f"photoreceptors of every retina (got {sorted(n)})")
+        pts = np.concatenate([layout.points() for layout in layouts]).astype(np.float32)
+        self.n = width
+        self.retinas = list(layouts)
+        self.m_points = mi.Point3f(pts[:, 0], pts[:, 1], pts[:, 2])
+        dr.make_opaque(self.m_points)
+
+    def set_poses(self, poses, retina_index=None) -> None:
+        """Set every view's eye-to-world pose (B, 4, 4), metres, and the retina each view uses.
+
+        ``retina_index`` (B,) indexes the list given to :meth:`set_retinas`; default all 0.
+        """
+        poses = np.asarray(poses, dtype=np.float64)
+        rows = self.film().size()[1]
+        if poses.shape != (rows, 4, 4) or not np.isfinite(poses).all():
+            raise BiolabError(f"retina sensor: poses must be {rows} finite 4x4 matrices, got shape {poses.shape}")
+        index = np.zeros(rows, np.uint32) if retina_index is None else np.asarray(retina_index, np.uint32)
+        if index.shape != (rows,) or (index >= len(self.retinas)).any():
+            raise BiolabError(f"retina sensor: retina_index must hold {rows} indices below {len(self.retinas)}")
+        self.m_poses = mi.Float(poses[:, :3, :].reshape(-1).astype(np.float32))
+        self.m_retina_index = mi.UInt32(index)
+        self._unpack_poses()
+
+    def _unpack_poses(self) -> None:
+        # Four gathers of Vector3f per sample are cheaper in the kernel than sixteen scalars.
+        rows = dr.width(self.m_retina_index)
+        m = lambda r, c: dr.gather(mi.Float, self.m_poses, dr.arange(mi.UInt32, rows) * 12 + 4 * r + c)
+        self.m_axes = [mi.Vector3f(m(0, c), m(1, c), m(2, c)) for c in range(4)]
+        dr.make_opaque(self.m_axes, self.m_retina_index)
+
+    def traverse(self, callback):
+        callback.put("poses", self.m_poses, mi.ParamFlags.NonDifferentiable)
+        callback.put("retina_index", self.m_retina_index, mi.ParamFlags.NonDifferentiable)
+
+    def parameters_changed(self, keys=[]):
+        self._unpack_poses()
+
+    # -- ray generation -------------------------------------------------------------------
+    def rays(self, row, col, aperture_sample, wavelengths, active=True):
+        """World rays of photoreceptor ``col`` of view ``row``: (origin, direction, weight, valid)."""
+        index = dr.gather(mi.UInt32, self.m_retina_index, row, active)
+        p = dr.gather(mi.Point3f, self.m_points, index * self.n + col, active)
+        o, d, w, valid = self.optics.sample(p, aperture_sample, wavelengths, active)
+        ax = [dr.gather(mi.Vector3f, a, row, active) for a in self.m_axes]
+        o_world = mi.Point3f(ax[0] * (o.x * 1e-3) + ax[1] * (o.y * 1e-3) + ax[2] * (o.z * 1e-3) + ax[3])
+        d_world = dr.normalize(ax[0] * d.x + ax[1] * d.y + ax[2] * d.z)
+        return o_world, d_world, w, valid
+
+    def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
+        size = self.film().size()
+        col = dr.minimum(mi.UInt32(position_sample.x * size[0]), size[0] - 1)
+        row = dr.minimum(mi.UInt32(position_sample.y * size[1]), size[1] - 1)
+        wavelengths, wav_weight = self.sample_wavelengths(
+            dr.zeros(mi.SurfaceInteraction3f), wavelength_sample, active)
+        o, d, w, valid = self.rays(row, col, aperture_sample, wavelengths, active)
+        ray = mi.Ray3f(o, d, time, wavelengths)
+        return ray, dr.select(valid, wav_weight * w, 0.0)
+
+    def sample_ray_differential(self, time, wavelength_sample, position_sample, aperture_sample,
+                                active=True):
+        ray, weight = self.sample_ray(time, wavelength_sample, position_sample, aperture_sample, active)
+        return mi.RayDifferential3f(ray), weight
+
+    def to_string(self):
+        return (f"RetinaSensor[retinas={[layout.name for layout in self.retinas]}, n={self.n}, "
+                f"views={self.film().size()[1]}, optics={self.optics!r}]")
+
+
+def default_film(n: int, views: int) -> dict:
+    """The film dict of a retina with ``n`` photoreceptors and ``views`` rows for this variant."""
+    film = {"width": n, "height": views, "rfilter": {"type": "box"}, "sample_border": False}
+    if "spectral" not in mi.variant():
+        return {"type": "hdrfilm", "pixel_format": "rgb", **film}
+    from biolab.retina import CLASSES, spectral_sensitivities
+
+    curves = spectral_sensitivities()
+    # specfilm orders its channels by name; CLASSES is already in that order (L, M, S, rod).
+    return {"type": "specfilm", **film,
+            **{f"srf_{c}": {"type": "spectrum", "value": list(zip(*map(np.ndarray.tolist, curves[c])))}
+               for c in CLASSES}}
+
+
+mi.register_sensor("retina", lambda props: RetinaSensor(props))
