@@ -75,8 +75,8 @@ def cmd_onv(args) -> None:
     eye = Eye(side=args.eye, position=position, theta=theta, phi=phi, layout=args.layout,
               layout_params=_params(args.param), seed=args.seed, optics=args.optics)
     result = render_onv(args.scene, [eye], spp=args.spp, seed=args.seed, variant=args.variant)
-    result.save(args.output)
-    msg = f"{result!r}\nwrote {args.output}"
+    written = result.save(args.output)
+    msg = f"{result!r}\nwrote {written}"
     if args.png:
         from .viz import save_png
 

@@ -27,10 +27,11 @@ from typing import Callable
 from .errors import BiolabError
 from .resources import plugins_dir
 
-# Plugin files already run, by resolved path: discovery may run again (a test, a changed
-# BIOLAB_PLUGIN_PATH) and re-running a file would register new function objects under the
-# names it registered before, which the registry refuses.
-_imported: dict[Path, ModuleType] = {}
+# Plugin files already run, by resolved path and module name: discovery may run again (a test,
+# a changed BIOLAB_PLUGIN_PATH) and re-running a file would register new function objects under
+# the names it registered before, which the registry refuses. The module name is part of the
+# key because the Mitsuba sensor file must run once per variant, under one name per variant.
+_imported: dict[tuple[Path, str], ModuleType] = {}
 
 
 class Registry:
@@ -124,7 +125,7 @@ def plugin_folders() -> list[Path]:
 
 
 def _import_file(path: Path, module_name: str) -> ModuleType:
-    key = path.resolve()
+    key = (path.resolve(), module_name)
     if key in _imported:
         return _imported[key]
     spec = importlib.util.spec_from_file_location(module_name, path)

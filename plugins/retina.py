@@ -121,10 +121,44 @@ class RetinaSensor(mi.Sensor):
         d_world = dr.normalize(ax[0] * d.x + ax[1] * d.y + ax[2] * d.z)
         return o_world, d_world, w, valid
 
+    def pixel(self, position_sample):
+        """(row, col) of the film pixel, i.e. (view, photoreceptor), of each position sample.
+
+        Mitsuba hands the sensor ``(pixel + u) / crop_size`` in float32 but splats a box-filtered
+        sample at the integer ``pixel`` itself. ``pixel + u`` rounds to the next integer when
+        ``u`` is within half an ulp of 1 (an ulp is 2.4e-4 at column 3000), and dividing and
+        multiplying by the width rounds again: decoded from the position alone, up to ~1e-4 of
+        the samples of a 3,600-wide film would trace the neighbouring photoreceptor's ray while
+        being counted in this one (cross-talk). Mitsuba's wavefront renderers (C++
+        ``SamplingIntegrator::render`` and the Python ``ADIntegrator.sample_rays``) trace
+        sample ``i`` for pixel ``i // spp`` of the crop window, so when a wavefront has that
+        shape the pixel comes from the lane index, exactly; the position sample still decides
+        wherever the two disagree by more than rounding (other callers, other orderings).
+        """
+        film = self.film()
+        (cw, ch), (ox, oy) = film.crop_size(), film.crop_offset()
+        size = film.size()
+        px = dr.fma(position_sample.x, cw, ox)
+        py = dr.fma(position_sample.y, ch, oy)
+        col = dr.minimum(mi.UInt32(dr.maximum(px, 0.0)), size[0] - 1)
+        row = dr.minimum(mi.UInt32(dr.maximum(py, 0.0)), size[1] - 1)
+        width, pixels = dr.width(position_sample), int(cw) * int(ch)
+        if width >= pixels and width % pixels == 0:
+            lane = dr.arange(mi.UInt32, width)
+            if width > pixels:
+                lane = lane // dr.opaque(mi.UInt32, width // pixels)
+            lane_row = lane // cw
+            lane_col = lane - lane_row * cw + ox
+            lane_row = lane_row + oy
+            # Rounding moves a position by far less than 1% of a pixel.
+            agree = ((dr.abs(px - (mi.Float(lane_col) + 0.5)) < 0.51)
+                     & (dr.abs(py - (mi.Float(lane_row) + 0.5)) < 0.51))
+            col = dr.select(agree, lane_col, col)
+            row = dr.select(agree, lane_row, row)
+        return row, col
+
     def sample_ray(self, time, wavelength_sample, position_sample, aperture_sample, active=True):
-        size = self.film().size()
-        col = dr.minimum(mi.UInt32(position_sample.x * size[0]), size[0] - 1)
-        row = dr.minimum(mi.UInt32(position_sample.y * size[1]), size[1] - 1)
+        row, col = self.pixel(position_sample)
         wavelengths, wav_weight = self.sample_wavelengths(
             dr.zeros(mi.SurfaceInteraction3f), wavelength_sample, active)
         o, d, w, valid = self.rays(row, col, aperture_sample, wavelengths, active)

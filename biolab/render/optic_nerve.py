@@ -93,6 +93,8 @@ class OpticNerve:
         retina = self.retinas[view]
         extra = {} if retina.classes is None else {"classes": retina.classes}
         path = Path(path)
+        if path.suffix != ".npz":  # numpy appends it; return the name of the file written
+            path = path.with_name(path.name + ".npz")
         np.savez_compressed(path, onv=self.onv[view], origins=self.origins[view],
                             directions=self.directions[view], retina_xy=retina.xy,
                             to_world=self.to_world[view], layout=retina.name, eye=self.eyes[view],

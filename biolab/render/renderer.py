@@ -100,6 +100,10 @@ class RetinaRenderer:
         if eyes is not None:
             self.set_eyes(eyes)
         seed = check_range("render", "seed", seed, 0, 2**32 - 1, integer=True)
+        if self.scene.integrator() is None:
+            # mi.render would raise a bare Exception (a traceback on the command line).
+            raise BiolabError("the scene has no integrator; add one, e.g. <integrator type=\"direct\"/> "
+                              "in XML or 'integrator': {'type': 'direct'} in a scene dict")
         img = np.asarray(mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed), dtype=np.float32)
         if self.mode == "rgb":
             onv = np.ascontiguousarray(img[..., :3].transpose(0, 2, 1).reshape(len(self.eyes), -1))
@@ -121,8 +125,12 @@ class RetinaRenderer:
         idx = dr.arange(mi.UInt32, b * n)
         o, d, _, _ = self.sensor.rays(idx // n, idx % n, mi.Point2f(0.5, 0.5), mi.Spectrum(550.0) if
                                       self.mode == "spectral" else [], True)
-        return (np.asarray(o.numpy(), np.float64).T.reshape(b, n, 3),
-                np.asarray(d.numpy(), np.float64).T.reshape(b, n, 3))
+        # Widen to float64 and interleave xyz (order "F": x, y, z of a ray side by side) inside
+        # one kernel, so numpy gets (B, N, 3) with a free reshape: the same values as
+        # transposing and converting in numpy, about 3x faster (benchmarks/README.md).
+        o, d = dr.ravel(mi.Point3d(o), order="F"), dr.ravel(mi.Vector3d(d), order="F")
+        dr.eval(o, d)
+        return o.numpy().reshape(b, n, 3), d.numpy().reshape(b, n, 3)
 
 
 def _check_eyes(eyes) -> list[Eye]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +31,12 @@ def load_scene(scene, **params):
     """
     import mitsuba as mi
 
-    use_variant()
+    active = use_variant()
     if isinstance(scene, mi.Scene):
         return scene
+    if hasattr(scene, "variant_name") and callable(getattr(scene, "variant_name")):
+        raise BiolabError(f"this scene was loaded in variant {scene.variant_name()}, not the active "
+                          f"{active}; load it again after choosing the variant")
     if isinstance(scene, dict):
         return _guard(lambda: mi.load_dict(scene, optimize=False), "the scene dict")
     path = Path(scene)
@@ -53,7 +57,14 @@ def _guard(load, what: str):
         lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
         # Mitsuba prefixes its messages with a call-site banner; the last line says what is wrong.
         reason = lines[-1] if lines else type(exc).__name__
+        # A BiolabError raised inside a Python plugin (the retina sensor refusing a layout)
+        # reaches us wrapped in Mitsuba's RuntimeError, its last traceback line reading
+        # "BiolabError: <message>": keep the message, drop the class name.
+        reason = _WRAPPED.sub("", reason, count=1)
         raise BiolabError(f"cannot load {what}: {reason}") from None
+
+
+_WRAPPED = re.compile(r"^(?:[\w.]+\.)?BiolabError: ")
 
 
 class SceneObjects:

@@ -81,20 +81,21 @@ def assign_classes(layout: RetinaLayout, lms_ratio=(0.6, 0.3, 0.1), *, foveola_d
     rod_free_deg = check_range(owner, "rod_free_deg", rod_free_deg, 0.0, 90.0)
     if not isinstance(seed, np.random.Generator):
         seed = check_range(owner, "seed", seed, 0, 2**63 - 1, integer=True)
+    if foveola_deg > 0 and p[_L] + p[_M] == 0:
+        raise BiolabError(f"{owner}: lms_ratio={tuple(lms_ratio)!r} has no L or M cones for the "
+                          f"S-cone-free foveola; give L or M a positive share or set foveola_deg=0")
     if layout.classes is not None:
         return layout
     rng = np.random.default_rng(seed)
     ecc = layout.eccentricity_deg
     in_foveola = ecc < foveola_deg
-    if in_foveola.any() and p[_L] + p[_M] == 0:
-        raise BiolabError(f"{owner}: lms_ratio={tuple(lms_ratio)!r} has no L or M cones for the "
-                          f"S-cone-free foveola; give L or M a positive share or set foveola_deg=0")
-    # One uniform draw per photoreceptor, compared with cumulative probabilities, keeps the
-    # assignment of each photoreceptor independent of the others' zones.
     u = rng.random(layout.n)
-    cones = np.searchsorted(np.cumsum(p)[:-1], u, side="right")
-    lm = p[_L] / (p[_L] + p[_M]) if p[_L] + p[_M] > 0 else 1.0
-    codes = np.where(in_foveola, np.where(u < lm, _L, _M), cones)
+    codes = np.searchsorted(np.cumsum(p)[:-1], u, side="right")  # L, M, S are codes 0, 1, 2
+    # An S draw inside the foveola becomes L or M in their ratio from the rest of the same draw,
+    # so that a wider foveola changes only the S cones it covers.
+    s_free = in_foveola & (codes == _S)
+    rest = (u[s_free] - p[_L] - p[_M]) / p[_S]  # empty, not a division by zero, when S is 0
+    codes[s_free] = np.where(rest * (p[_L] + p[_M]) < p[_L], _L, _M)
     rod_draw = rng.random(layout.n)
     codes = np.where((ecc >= rod_free_deg) & (rod_draw < rod_fraction), _ROD, codes)
     return layout.with_classes(codes)

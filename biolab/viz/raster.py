@@ -12,9 +12,9 @@ right in the visual field lights the upper left of the picture (the paper's Figs
 Each pixel takes the colour of its nearest photoreceptor (a Voronoi mosaic) if that photoreceptor
 is within its *reach*, else black. A single reach cannot suit a foveated retina, whose spacing
 grows from microns at the fovea to millimetres at the periphery, so by default each
-photoreceptor reaches ``0.75`` times the distance to its 4th nearest neighbour: that closes the
-mosaic everywhere inside the sampled disc of the built-in layouts and ends it about one spacing
-beyond the outermost photoreceptors.
+photoreceptor reaches ``0.9`` times the distance to its 6th nearest neighbour, and at least 1.5
+pixel diagonals: that closes the mosaic inside the sampled disc of the built-in layouts (bar a
+rare pixel at 1024² and above) and ends it about one spacing beyond the outermost photoreceptors.
 """
 
 from __future__ import annotations
@@ -27,8 +27,10 @@ from ..retina.layout import RetinaLayout
 from .tonemap import onv_colors
 
 #: The default reach is REACH_SCALE times the distance to the REACH_NEIGHBOUR-th nearest neighbour.
-REACH_NEIGHBOUR = 4
-REACH_SCALE = 0.75
+REACH_NEIGHBOUR = 6
+REACH_SCALE = 0.9
+#: ... and at least PIXEL_FLOOR pixel diagonals in a raster.
+PIXEL_FLOOR = 1.5
 
 
 def photoreceptor_reach(layout: RetinaLayout, max_distance_mm: float | None = None) -> np.ndarray:
@@ -40,7 +42,7 @@ def photoreceptor_reach(layout: RetinaLayout, max_distance_mm: float | None = No
         The retina.
     max_distance_mm:
         One reach for all photoreceptors; ``None`` adapts it to the local spacing (see the
-        module docstring).
+        module docstring; :func:`response_image` also raises it to its pixel floor).
 
     Returns
     -------
@@ -61,8 +63,8 @@ def photoreceptor_reach(layout: RetinaLayout, max_distance_mm: float | None = No
 def response_extent(layout: RetinaLayout, max_distance_mm: float | None = None) -> float:
     """Half-width (mm) of the square that :func:`response_image` covers by default.
 
-    It is the farthest any photoreceptor's colour reaches from the fovea, so the whole mosaic
-    fits and nothing is cropped.
+    It is the farthest any photoreceptor's colour reaches from the fovea, plus a 2% border, so
+    the whole mosaic fits and nothing is cropped.
 
     Parameters
     ----------
@@ -78,7 +80,8 @@ def response_extent(layout: RetinaLayout, max_distance_mm: float | None = None) 
 
 
 def _extent(layout: RetinaLayout, reach: np.ndarray) -> float:
-    return float(np.max(np.hypot(layout.xy[:, 0], layout.xy[:, 1]) + reach))
+    # A 2% border keeps the mosaic's outermost cells off the picture's frame.
+    return 1.02 * float(np.max(np.hypot(layout.xy[:, 0], layout.xy[:, 1]) + reach))
 
 
 def pixel_centres(size: int, extent_mm: float) -> tuple[np.ndarray, np.ndarray]:
@@ -138,6 +141,10 @@ def response_image(onv, layout: RetinaLayout, size: int = 256, *, extent_mm: flo
         extent_mm = _extent(layout, reach)
     else:
         extent_mm = check_range("response_image", "extent_mm", extent_mm, 1e-9, None)
+    if max_distance_mm is None:
+        # Where photoreceptors are closer than a couple of pixels the raster cannot resolve them,
+        # and a one-pixel gap between noisy neighbours is aliasing, not a hole in the retina.
+        reach = np.maximum(reach, PIXEL_FLOOR * np.sqrt(2.0) * 2.0 * extent_mm / size)
     xs, ys = pixel_centres(size, extent_mm)
     gx, gy = np.meshgrid(xs, ys)
     dist, nearest = cKDTree(layout.xy).query(np.stack([gx.ravel(), gy.ravel()], axis=1))

@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
 from ..errors import BiolabError, check_range
 from ..retina.layout import CLASSES, RetinaLayout
-from .raster import _extent, photoreceptor_reach, response_image
+from .raster import response_extent, response_image
 from .tonemap import check_onv, onv_colors, white_point
 
 STYLES = ("dots", "raster")
@@ -252,13 +253,13 @@ def _layout_title(layout: RetinaLayout, eye: str | None = None) -> str:
 
 def _response_title(onv, layout: RetinaLayout, eye: str | None = None) -> str:
     _, kind = check_onv(onv, layout)
-    return f"{_layout_title(layout, eye)} ({kind} ONV)"
+    return f"{_layout_title(layout, eye)} ({'RGB' if kind == 'rgb' else 'spectral'} ONV)"
 
 
 def _default_dot_size(n: int, dark: bool) -> float:
-    # About 4,000 pt² of ink in total keeps 3,600 dots distinct yet the periphery visible; dots of
+    # About 5,000 pt² of ink in total keeps 3,600 dots distinct yet the periphery visible; dots of
     # a response map are larger so that their colour reads against the black background.
-    return float(np.clip((12000.0 if dark else 4000.0) / n, 0.05, 30.0))
+    return float(np.clip((12000.0 if dark else 5000.0) / n, 0.05, 30.0))
 
 
 def _draw_layout(ax, layout: RetinaLayout, rings_deg, dot_size, color, title) -> None:
@@ -266,15 +267,18 @@ def _draw_layout(ax, layout: RetinaLayout, rings_deg, dot_size, color, title) ->
     s = _default_dot_size(layout.n, dark=False) if dot_size is None else _dot_size(dot_size)
     x, y = layout.xy[:, 0], layout.xy[:, 1]
     if color is None and layout.classes is not None:
-        for code, name in enumerate(CLASSES):
-            pick = layout.classes == code
-            if pick.any():
-                ax.scatter(x[pick], y[pick], s=s, c=CLASS_COLORS[name], linewidths=0,
-                           label=f"{name} ({int(pick.sum()):,})")
-        ax.legend(loc="upper right", fontsize=8, markerscale=max(1.0, 4.0 / np.sqrt(s)), frameon=False)
+        # One scatter in layout order: drawing class by class would paint the last class over
+        # the others where dots overlap (the fovea) and misstate the mosaic there.
+        palette = np.array([CLASS_COLORS[name] for name in CLASSES])
+        ax.scatter(x, y, s=s, c=palette[layout.classes], linewidths=0)
+        counts = np.bincount(layout.classes, minlength=len(CLASSES))
+        handles = [Line2D([], [], ls="", marker="o", ms=4, mew=0, color=CLASS_COLORS[name],
+                          label=f"{name} ({counts[code]:,})")
+                   for code, name in enumerate(CLASSES) if counts[code]]
+        ax.legend(handles=handles, loc="upper right", fontsize=8, frameon=False)
     else:
         ax.scatter(x, y, s=s, c="black" if color is None else color, linewidths=0)
-    _frame(ax, layout, _extent(layout, np.zeros(layout.n)) * 1.06, rings_deg, dark=False)
+    _frame(ax, layout, _dots_extent(layout), rings_deg, dark=False)
     ax.set_title(title, fontsize=10)
 
 
@@ -283,8 +287,7 @@ def _draw_response(ax, onv, layout, style, rings_deg, dot_size, size, max_distan
     if style not in STYLES:
         raise BiolabError(f"style={style!r} is not a response style; allowed: {', '.join(STYLES)}")
     if style == "raster":
-        reach = photoreceptor_reach(layout, max_distance_mm)
-        extent = _extent(layout, reach)
+        extent = response_extent(layout, max_distance_mm)
         image = response_image(onv, layout, size, extent_mm=extent, max_distance_mm=max_distance_mm, **tone)
         # Column 0 is the eye's left (+x): the image's extent runs from +E on the left to -E.
         ax.imshow(image, extent=(extent, -extent, -extent, extent), interpolation="nearest", origin="upper")
@@ -292,15 +295,17 @@ def _draw_response(ax, onv, layout, style, rings_deg, dot_size, size, max_distan
         colors = onv_colors(onv, layout, **tone)
         s = _default_dot_size(layout.n, dark=True) if dot_size is None else _dot_size(dot_size)
         # Brightest last, so a small bright object in the crowded fovea is not hidden by the
-        # dark dots around it.
-        order = np.argsort(colors.sum(axis=1), kind="stable")
+        # dark dots around it. The largest channel, not the sum, so that a spectral map's
+        # class tints (whose sums differ) do not decide the order.
+        order = np.argsort(colors.max(axis=1), kind="stable")
         ax.scatter(layout.xy[order, 0], layout.xy[order, 1], s=s, c=colors[order], linewidths=0)
-        extent = _extent(layout, np.zeros(layout.n)) * 1.06
-    _frame(ax, layout, extent, rings_deg, dark=True)
+        extent = _dots_extent(layout)
+    _frame(ax, layout, extent, rings_deg, dark=True, rings_on_top=style == "raster")
     ax.set_title(title, fontsize=10, color=ax.title.get_color())
 
 
-def _frame(ax, layout: RetinaLayout, extent: float, rings_deg, *, dark: bool) -> None:
+def _frame(ax, layout: RetinaLayout, extent: float, rings_deg, *, dark: bool,
+           rings_on_top: bool = False) -> None:
     ax.set_xlim(extent, -extent)
     ax.set_ylim(-extent, extent)
     ax.set_aspect("equal")
@@ -309,21 +314,26 @@ def _frame(ax, layout: RetinaLayout, extent: float, rings_deg, *, dark: bool) ->
     ring_color = "0.55" if dark else "0.6"
     for deg in _rings(layout, rings_deg):
         r = layout.radius_mm * np.radians(deg)
-        ax.add_patch(_circle(r, ring_color))
+        # Under the dots, which they must not hide; over a raster, which would hide them.
+        ax.add_patch(Circle((0.0, 0.0), r, fill=False, ls=(0, (3, 3)), lw=0.6, color=ring_color,
+                            alpha=0.7, zorder=2 if rings_on_top else 0))
         # Labels sit on the upper-right diagonal of the picture: picture right is -x.
         ax.text(-r * np.sqrt(0.5), r * np.sqrt(0.5), f"{deg:g}\u00b0", color=ring_color, fontsize=7,
                 ha="left", va="bottom")
 
 
-def _circle(r: float, color: str) -> Circle:
-    return Circle((0.0, 0.0), r, fill=False, ls=(0, (3, 3)), lw=0.6, color=color, alpha=0.7, zorder=0)
+def _dots_extent(layout: RetinaLayout) -> float:
+    # At least 1 degree of retina, so a layout of one photoreceptor at the fovea still has axes.
+    reach = float(np.max(np.hypot(layout.xy[:, 0], layout.xy[:, 1])))
+    return 1.06 * max(reach, layout.radius_mm * np.radians(1.0))
 
 
 def _rings(layout: RetinaLayout, rings_deg) -> list[float]:
     if rings_deg is not None:
         return [check_range("eccentricity rings", "rings_deg", d, 1e-6, 180.0) for d in rings_deg]
     top = float(layout.eccentricity_deg.max())
-    step = next((s for s in _RING_STEPS_DEG if top / s <= 4.0), _RING_STEPS_DEG[-1])
+    # The smallest round step giving at most four or five circles: 20, 40, 60, 80 deg for 84 deg.
+    step = next((s for s in _RING_STEPS_DEG if top / s <= 4.5), _RING_STEPS_DEG[-1])
     return [step * k for k in range(1, int(top // step) + 1)]
 
 

@@ -210,6 +210,6 @@ def cone_density(rng, n: int = 3600, fov_deg: float = 167.5, jitter: float = 0.0
         # component keeps the jitter isotropic on the sphere.
         stretch = 1.0 / np.sinc(psi / np.pi)
         tangential = np.stack([-np.sin(a), np.cos(a)], axis=1)
-        g = rng.normal(0.0, 1.0, size=(n, 2))
-        xy = xy + (jitter * spacing)[:, None] * (g[:, :1] * radial + (g[:, 1:] * stretch[:, None]) * tangential)
+        g = jitter * spacing[:, None] * rng.normal(0.0, 1.0, size=(n, 2))
+        xy = xy + g[:, :1] * radial + (g[:, 1:] * stretch[:, None]) * tangential
     return {"xy": xy}
