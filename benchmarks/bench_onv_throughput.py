@@ -151,7 +151,8 @@ def steady(batches=BATCHES, spp: int = 4, budget_s: float = 3.0, breakdown: bool
                 for k, v in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4)):
                     parts[k].append(v)
             bd = {k: statistics.median(v) for k, v in parts.items()}
-            bd["other"] = max(0.0, bd["total"] - bd["set_eyes"] - bd["render_kernel"] - bd["numpy"] - bd["chief_rays"])
+            parts_sum = bd["set_eyes"] + bd["render_kernel"] + bd["numpy"] + bd["chief_rays"]
+            bd["other"] = max(0.0, bd["total"] - parts_sum)
             row["breakdown_ms"] = {k: round(v * 1e3, 3) for k, v in bd.items()}
             row["breakdown_pct"] = {k: round(100 * v / bd["total"], 1) for k, v in bd.items() if k != "total"}
         rows.append(row)

@@ -32,8 +32,9 @@ sampling, a shadow ray and a BSDF sample), and the two cameras do not look at th
   reported for reference with each camera's measured hit fraction).
 
 Result: ``ratio = (samples/s of retina) / (samples/s of perspective)``, from the medians; the
-bar is >= 0.95 on ``room``. The ratio of the fastest calls (``ratio, min``) is reported too: on a
-shared machine the minimum is the least disturbed estimate of each sensor's own cost.
+bar is >= 0.95 on ``room``. Also reported: the ratio of the fastest calls (``ratio, min``) and
+of the median CPU time of the process (``ratio, CPU time``, all Dr.Jit threads): on a shared,
+noisy machine other processes inflate wall time, much less the CPU time a render itself uses.
 
 Context (full run only): Mitsuba's built-in way to trace B views in one kernel is a ``batch``
 sensor of B perspective cameras (here 60×60 pixels each, so again N×B pixels and the same
@@ -141,20 +142,23 @@ def _hit_fraction(scene, sensor, n_views: int, n: int) -> float:
     return float(np.asarray(hit).mean())
 
 
-def _render_once(scene, sensor, spp: int, seed: int) -> tuple[float, int, float]:
-    """Seconds for one finished render, kernels it compiled, kernel execution seconds."""
+def _render_once(scene, sensor, spp: int, seed: int) -> tuple[float, int, float, float]:
+    """Wall seconds of one finished render, kernels it compiled, kernel execution seconds
+    (Dr.Jit's kernel history) and CPU seconds of this process (all Dr.Jit threads)."""
     import drjit as dr
     import mitsuba as mi
 
     dr.kernel_history_clear()
+    c0 = time.process_time()
     t0 = time.perf_counter()
     img = mi.render(scene, sensor=sensor, spp=spp, seed=seed)
     dr.eval(img)
     dr.sync_thread()
     dt = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     history = dr.kernel_history()  # (returns and clears the history)
     compiles = sum(1 for k in history if not k.get("cache_hit", 1))
-    return dt, compiles, sum(k.get("execution_time", 0.0) for k in history) * 1e-3
+    return dt, compiles, sum(k.get("execution_time", 0.0) for k in history) * 1e-3, cpu
 
 
 def run(views: int = 128, spp: int = 4, repeats: int = 21, quick: bool = False) -> dict:
@@ -178,20 +182,25 @@ def run(views: int = 128, spp: int = 4, repeats: int = 21, quick: bool = False) 
         res = {"first_call_s": {}, "hit_fraction": {}}
         for cam, sensor in sensors.items():
             res["hit_fraction"][cam] = round(_hit_fraction(scene, sensor, views, n), 4)
-            res["first_call_s"][cam] = round(_render_once(scene, sensor, spp, 0)[0], 4)
+            dt, compiled, _, _ = _render_once(scene, sensor, spp, 0)
+            res["first_call_s"][cam] = round(dt, 4)
+            res.setdefault("first_call_compiled", {})[cam] = compiled
         times = {cam: [] for cam in sensors}
         kernel = {cam: [] for cam in sensors}
+        cpu = {cam: [] for cam in sensors}
         compiles = {cam: 0 for cam in sensors}
         order = list(sensors)
         for r in range(repeats):
             for cam in (order if r % 2 == 0 else order[::-1]):
-                dt, c, k = _render_once(scene, sensors[cam], spp, seed)
+                dt, c, k, u = _render_once(scene, sensors[cam], spp, seed)
                 seed += 1
                 times[cam].append(dt)
                 kernel[cam].append(k)
+                cpu[cam].append(u)
                 compiles[cam] += c
         med = {cam: statistics.median(t) for cam, t in times.items()}
         kmed = {cam: statistics.median(t) for cam, t in kernel.items()}
+        cmed = {cam: statistics.median(t) for cam, t in cpu.items()}
         res["median_s"] = {cam: round(v, 5) for cam, v in med.items()}
         res["min_s"] = {cam: round(min(t), 5) for cam, t in times.items()}
         res["kernel_median_s"] = {cam: round(v, 5) for cam, v in kmed.items()}
@@ -200,6 +209,8 @@ def run(views: int = 128, spp: int = 4, repeats: int = 21, quick: bool = False) 
         res["ratio"] = round(med["perspective"] / med["retina"], 3)
         res["ratio_of_min"] = round(min(times["perspective"]) / min(times["retina"]), 3)
         res["kernel_ratio"] = round(kmed["perspective"] / kmed["retina"], 3) if kmed["retina"] else None
+        res["cpu_median_s"] = {cam: round(v, 5) for cam, v in cmed.items()}
+        res["cpu_ratio"] = round(cmed["perspective"] / cmed["retina"], 3) if cmed["retina"] else None
         if "batch" in med:
             res["retina_over_batch"] = round(med["batch"] / med["retina"], 3)
         out["scenes"][name] = res
@@ -213,14 +224,15 @@ def run(views: int = 128, spp: int = 4, repeats: int = 21, quick: bool = False) 
 def table(res: dict) -> str:
     """Markdown rows of one result."""
     lines = ["| scene | rays hitting geometry, retina / persp. | retina Msamples/s | perspective Msamples/s | "
-             "ratio, median (bar >= 0.95 on room) | ratio, min | batch of B perspectives, Msamples/s |",
-             "|---|---|---|---|---|---|---|"]
+             "ratio, median (bar >= 0.95 on room) | ratio, min | ratio, CPU time | "
+             "batch of B perspectives, Msamples/s |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, r in res["scenes"].items():
         verdict = "" if name != "room" else (" pass" if r["ratio"] >= BAR else " FAIL")
         batch = f"{r['msamples_per_s']['batch']:.1f}" if "batch" in r["msamples_per_s"] else "—"
         lines.append(f"| {name} | {r['hit_fraction']['retina']:.3f} / {r['hit_fraction']['perspective']:.3f} | "
                      f"{r['msamples_per_s']['retina']:.1f} | {r['msamples_per_s']['perspective']:.1f} | "
-                     f"{r['ratio']:.3f}{verdict} | {r['ratio_of_min']:.3f} | {batch} |")
+                     f"{r['ratio']:.3f}{verdict} | {r['ratio_of_min']:.3f} | {r['cpu_ratio']:.3f} | {batch} |")
     return "\n".join(lines)
 
 

@@ -79,6 +79,8 @@ class RetinaSensor(mi.Sensor):
         self.retinas = list(layouts)
         self.m_points = mi.Point3f(pts[:, 0], pts[:, 1], pts[:, 2])
         dr.make_opaque(self.m_points)
+        if hasattr(self, "m_poses"):
+            self._unpack_poses()
 
     def set_poses(self, poses, retina_index=None) -> None:
         """Set every view's eye-to-world pose (B, 4, 4), metres, and the retina each view uses.
@@ -89,6 +91,10 @@ class RetinaSensor(mi.Sensor):
         rows = self.film().size()[1]
         if poses.shape != (rows, 4, 4) or not np.isfinite(poses).all():
             raise BiolabError(f"retina sensor: poses must be {rows} finite 4x4 matrices, got shape {poses.shape}")
+        rot = poses[:, :3, :3]
+        if np.abs(rot @ rot.transpose(0, 2, 1) - np.eye(3)).max() > 1e-4 or (np.linalg.det(rot) < 0).any():
+            raise BiolabError("retina sensor: eye poses must be rigid (a rotation and a translation, "
+                              "no scale or mirror); an eye keeps its 12 mm size in the world")
         index = np.zeros(rows, np.uint32) if retina_index is None else np.asarray(retina_index, np.uint32)
         if index.shape != (rows,) or (index >= len(self.retinas)).any():
             raise BiolabError(f"retina sensor: retina_index must hold {rows} indices below {len(self.retinas)}")
@@ -102,6 +108,16 @@ class RetinaSensor(mi.Sensor):
         m = lambda r, c: dr.gather(mi.Float, self.m_poses, dr.arange(mi.UInt32, rows) * 12 + 4 * r + c)
         self.m_axes = [mi.Vector3f(m(0, c), m(1, c), m(2, c)) for c in range(4)]
         dr.make_opaque(self.m_axes, self.m_retina_index)
+        self.m_fixed_rays = None
+        if not self.optics.varies_per_sample:
+            # Optics whose rays depend on neither the aperture sample nor the wavelength (the
+            # pinhole) trace the same ray for every sample of a photoreceptor: trace each once
+            # per pose here, and the render kernel only gathers it (28 bytes a photoreceptor
+            # and view), instead of gathering a pose and running the optics for every sample.
+            idx = dr.arange(mi.UInt32, rows * self.n)
+            o, d, w, valid = self._trace(idx // self.n, idx % self.n, mi.Point2f(0.5, 0.5), [], True)
+            self.m_fixed_rays = (o, d, dr.select(valid, w, 0.0))
+            dr.make_opaque(self.m_fixed_rays)
 
     def traverse(self, callback):
         callback.put("poses", self.m_poses, mi.ParamFlags.NonDifferentiable)
@@ -113,12 +129,21 @@ class RetinaSensor(mi.Sensor):
     # -- ray generation -------------------------------------------------------------------
     def rays(self, row, col, aperture_sample, wavelengths, active=True):
         """World rays of photoreceptor ``col`` of view ``row``: (origin, direction, weight, valid)."""
+        if self.m_fixed_rays is None:
+            return self._trace(row, col, aperture_sample, wavelengths, active)
+        i = row * self.n + col
+        o, d, w = (dr.gather(type(a), a, i, active) for a in self.m_fixed_rays)
+        return o, d, w, active & (w > 0)
+
+    def _trace(self, row, col, aperture_sample, wavelengths, active):
         index = dr.gather(mi.UInt32, self.m_retina_index, row, active)
         p = dr.gather(mi.Point3f, self.m_points, index * self.n + col, active)
         o, d, w, valid = self.optics.sample(p, aperture_sample, wavelengths, active)
         ax = [dr.gather(mi.Vector3f, a, row, active) for a in self.m_axes]
-        o_world = mi.Point3f(ax[0] * (o.x * 1e-3) + ax[1] * (o.y * 1e-3) + ax[2] * (o.z * 1e-3) + ax[3])
-        d_world = dr.normalize(ax[0] * d.x + ax[1] * d.y + ax[2] * d.z)
+        # Optics work in mm, scenes in metres. The pose is a rotation, so the unit direction the
+        # optics return stays unit: no renormalisation per sample.
+        o_world = mi.Point3f(dr.fma(ax[0] * o.x + ax[1] * o.y + ax[2] * o.z, 1e-3, ax[3]))
+        d_world = ax[0] * d.x + ax[1] * d.y + ax[2] * d.z
         return o_world, d_world, w, valid
 
     def pixel(self, position_sample):
@@ -146,7 +171,9 @@ class RetinaSensor(mi.Sensor):
         if width >= pixels and width % pixels == 0:
             lane = dr.arange(mi.UInt32, width)
             if width > pixels:
-                lane = lane // dr.opaque(mi.UInt32, width // pixels)
+                # A literal divisor (the spp) compiles to a multiply and shift; spp is fixed per
+                # renderer, and Mitsuba's kernels already differ per spp.
+                lane = lane // (width // pixels)
             lane_row = lane // cw
             lane_col = lane - lane_row * cw + ox
             lane_row = lane_row + oy

@@ -17,12 +17,17 @@ class Optics:
     needs_aperture_sample:
         Whether :meth:`sample` uses its aperture sample (the sensor then asks the sampler for
         one, as Mitsuba's thin-lens camera does).
+    varies_per_sample:
+        Whether a photoreceptor's rays depend on the aperture sample or the wavelength. Optics
+        that set it False (the pinhole) have each photoreceptor's one ray traced once per pose
+        rather than once per sample.
     radius_mm:
         Radius of the eye's sphere; the retina lies on it.
     """
 
     name = "optics"
     needs_aperture_sample = False
+    varies_per_sample = True
 
     def __init__(self, radius_mm: float = 12.0):
         self.radius_mm = float(radius_mm)
@@ -46,7 +51,7 @@ class Optics:
         origin : mi.Point3f
             Where the world ray starts, eye frame, mm.
         direction : mi.Vector3f
-            Its unit direction, eye frame.
+            Its unit direction, eye frame (the sensor does not renormalise it).
         weight : mi.Float
             Radiometric weight of the ray (1 for an ideal pinhole).
         valid : mi.Bool

@@ -33,6 +33,7 @@ class Pinhole(Optics):
     """
 
     name = "pinhole"
+    varies_per_sample = False
 
     def __init__(self, radius_mm: float = 12.0, pupil_z_mm: float = 0.0):
         super().__init__(radius_mm)
