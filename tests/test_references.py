@@ -249,8 +249,9 @@ def test_reference_metadata(name):
     test_seeds = set(range(refs.TEST_SEED, refs.TEST_SEED + refs.TEST_PASSES))
     assert not test_seeds & set(meta["seeds"]), "test and reference passes must use different seeds"
     assert len(meta["seeds"]) == meta["passes"] >= 2
-    if meta["biolab_version"] != biolab.__version__:
-        pytest.skip(f"reference made by biolab {meta['biolab_version']}, this is {biolab.__version__}")
+    assert meta["biolab_version"] == biolab.__version__, (
+        f"reference made by biolab {meta['biolab_version']}, this is {biolab.__version__}: "
+        f"check the change and regenerate with `make references`")
 
 
 @pytest.mark.parametrize("name", SCENES)
