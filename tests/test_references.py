@@ -340,13 +340,11 @@ def test_perturbed_scene_fails(name, perturbation):
     if perturbation == "move_target_1cm":
         scene = load_scene(name)
         objects = SceneObjects(scene)
-        if "target" not in objects.ids():
-            pytest.skip(f"{name} has no target")
+        assert "target" in objects.ids(), f"bundled scene {name} needs a sphere with id 'target'"
         objects.move("target", position=objects.position("target") + np.array([0.01, 0.0, 0.0]))
     else:
         light = _default(name, "light")
-        if light is None:
-            pytest.skip(f"{name} has no $light parameter")
+        assert light is not None, f"bundled scene {name} needs a $light parameter"
         scene = load_scene(name, light=str(0.9 * light))
     mean, var_mean = fresh(scene, eyes, seed_offset=10_000)
     cmp = compare(mean, var_mean, ref, names)

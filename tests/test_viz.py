@@ -201,7 +201,7 @@ def test_bad_options_are_errors(left):
 
 
 def test_srgb_encoding_matches_colour_science():
-    colour = pytest.importorskip("colour")
+    import colour  # a hard dependency of the lab
     v = np.linspace(0.0, 1.0, 101)
     np.testing.assert_allclose(viz.srgb_encode(v), colour.cctf_encoding(v), atol=1e-12)
 
