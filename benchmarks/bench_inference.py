@@ -9,6 +9,9 @@ interleaved in one process, medians over repeated calls:
 - ``loop``: the 10 trained-model modules (:class:`biolab.nets.ScaledNet`) called one after another;
 - ``stack``: :class:`biolab.nets.VisionStack`, one ``baddbmm`` per layer for all 10 networks;
 - ``stack bf16``: the same with bfloat16 weights (half the bytes);
+- ``int8``: :class:`biolab.nets.QuantizedVisionStack`, the first layers in int8 (a quarter of the
+  bytes), the five networks of an eye in one product on their shared raw ONV; its largest
+  deviation from the float32 stack is reported in units of the outputs' spread;
 - ``floor``: reading the stacked float32 weights once (``torch.sum`` over them): at batch 1 every
   weight is used once per step, so no evaluation can beat the time memory takes to deliver them.
 
@@ -33,11 +36,13 @@ def _models(in_features: int, hidden):
 
     from biolab.nets import ScaledNet, VisionDNN
 
+    # Scaled as training scales them for the benchmark's U(0, 1) inputs, so the first layer sees
+    # standardised values, as it does in a trained model.
     models = []
     for i in range(10):
         out = 2 if i < 2 else 3
         net = VisionDNN(in_features, out, hidden=hidden, seed=i)
-        models.append(ScaledNet(net, torch.zeros(in_features), torch.ones(in_features),
+        models.append(ScaledNet(net, torch.full((in_features,), 0.5), torch.full((in_features,), 12 ** -0.5),
                                 torch.zeros(out), torch.ones(out)).eval())
     return models
 
@@ -45,15 +50,16 @@ def _models(in_features: int, hidden):
 def run(quick: bool = False, threads: int | None = None) -> dict:
     import torch
 
-    from biolab.nets import PAPER_HIDDEN, VisionStack
+    from biolab.nets import PAPER_HIDDEN, QuantizedVisionStack, VisionStack
 
     if threads:
         torch.set_num_threads(threads)
     in_features, hidden = (1080, [h // 10 for h in PAPER_HIDDEN]) if quick else (10_800, list(PAPER_HIDDEN))
     models = _models(in_features, hidden)
     stack, stack16 = VisionStack(models), VisionStack(models, dtype=torch.bfloat16)
-    eyes = torch.rand(2, 1, in_features)                  # the two ONVs of this step
     which = torch.tensor([0, 1, 0, 0, 0, 0, 1, 1, 1, 1])  # each network's eye
+    quantized = QuantizedVisionStack(models, which.tolist())
+    eyes = torch.rand(2, 1, in_features)                  # the two ONVs of this step
     onvs = eyes[which]
 
     def loop():
@@ -62,10 +68,14 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
 
     weights = list(stack.weights)
     variants = {"loop": loop, "stack": lambda: stack(onvs), "stack bf16": lambda: stack16(onvs),
-                "floor": lambda: [w.sum() for w in weights]}
+                "int8": lambda: quantized(eyes), "floor": lambda: [w.sum() for w in weights]}
     # Same results: the stack is a faithful batched evaluation of the 10 networks.
     ref, got = loop(), stack(onvs)
     max_diff = max(float((a - b).abs().max()) for a, b in zip(ref, got))
+    # The int8 stack's error, on 256 inputs, in units of each output's spread over them.
+    many = torch.rand(2, 256, in_features)
+    exact, approx = stack(many[which]), quantized(many)
+    int8_err = max(float(((a - b).abs() / a.std(0)).max()) for a, b in zip(exact, approx))
     times = {k: [] for k in variants}
     for f in variants.values():
         f()
@@ -76,12 +86,13 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
             f()
             times[k].append(1e3 * (time.perf_counter() - t0))
     ms = {k: statistics.median(v) for k, v in times.items()}
-    best = min(ms["stack"], ms["stack bf16"], ms["loop"])
+    best = min(ms["stack"], ms["stack bf16"], ms["loop"], ms["int8"])
     nbytes = sum(w.numel() * 4 for w in weights)
     return dict(networks=10, in_features=in_features, hidden=hidden, threads=torch.get_num_threads(),
                 weights=sum(w.numel() for w in weights), weight_mb=nbytes / 2**20,
                 ms=ms, min_ms={k: min(v) for k, v in times.items()}, repeats=repeats,
                 bandwidth_gb_s=nbytes / ms["floor"] / 1e6, stack_vs_loop_max_abs_diff=max_diff,
+                int8_max_err_spread=int8_err,
                 best_ms=best, bar_ms=BAR_MS, **{"pass": best <= BAR_MS})
 
 
@@ -92,7 +103,8 @@ def table(res: dict) -> str:
     return "\n".join(rows) + (f"\n\n{res['weights'] / 1e6:.1f}M weights ({res['weight_mb']:.0f} MiB float32), "
                               f"{res['threads']} threads; memory delivers {res['bandwidth_gb_s']:.1f} GB/s, so "
                               f"float32 weights alone take {res['ms']['floor']:.1f} ms per step; "
-                              f"stack = loop within {res['stack_vs_loop_max_abs_diff']:.1e}.")
+                              f"stack = loop within {res['stack_vs_loop_max_abs_diff']:.1e}; int8 = stack within "
+                              f"{res['int8_max_err_spread']:.3f} of each output's spread.")
 
 
 def summary_rows(res: dict) -> list[str]:

@@ -70,6 +70,7 @@ def test_eval_targets_are_outside_the_training_sizes_and_colours(renderer):
     r = raw["targets"]["radius"]
     lo, hi = TargetRanges().radius_m
     assert ((r < lo) | (r > hi)).all()
-    assert (0.8, 0.8, 0.8) not in EVAL_RANGES.colors
+    saturation = lambda rgb: 1 - min(rgb) / max(rgb)
+    assert min(map(saturation, EVAL_RANGES.colors)) > max(map(saturation, TargetRanges().colors)) + 0.3
     s = summarise(raw)
     assert sum(b["count"] for b in s["methods"]["stay"]["left"]["1"]["bins"]) == 300

@@ -1,4 +1,4 @@
-"""The paper's vision DNNs: exact parameter counts, initialisers, activations, determinism."""
+"""The paper's vision DNNs: exact parameter counts, initialisers, activations, determinism, int8 stacks."""
 
 import math
 
@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from biolab import BiolabError
-from biolab.nets import ACTIVATIONS, INITIALISERS, VisionDNN, foveation_dnn, limb_vision_dnn
+from biolab.nets import (ACTIVATIONS, INITIALISERS, QuantizedVisionStack, ScaledNet, VisionDNN, foveation_dnn,
+                         limb_vision_dnn)
 
 
 def test_paper_parameter_counts():
@@ -61,3 +62,45 @@ def test_bad_configuration_is_one_line():
         assert "\n" not in str(e.value)
     with pytest.raises(BiolabError, match="in_features=7"):
         VisionDNN(10, 2, hidden=(4,))(torch.zeros(1, 7))
+
+
+def _scaled_models(features, hidden, outs):
+    # scaled as training scales U(0, 1) inputs (per-input means, one input scale per network)
+    g = torch.Generator().manual_seed(0)
+    models = []
+    for i, out in enumerate(outs):
+        net = VisionDNN(features, out, hidden=hidden, seed=i)
+        mean = 0.5 + 0.05 * torch.randn(features, generator=g)
+        scale = torch.full((features,), 0.25 + 0.1 * float(torch.rand(1, generator=g)))
+        models.append(ScaledNet(net, mean, scale, torch.randn(out, generator=g),
+                                1 + torch.rand(out, generator=g)).eval())
+    return models
+
+
+@pytest.mark.parametrize("features, hidden", [(300, (64, 32)), (37, ())])
+def test_quantized_stack_matches_each_network_on_its_own_input(features, hidden):
+    outs, inputs = (2, 2, 3, 3, 3), [0, 1, 0, 1, 1]
+    models = _scaled_models(features, hidden, outs)
+    q = QuantizedVisionStack(models, inputs)
+    assert q.q0.dtype == torch.int8 and q.q0.shape[1] % 16 == 0          # the int8 kernel's blocks
+    x = torch.rand(2, 256, features)
+    got = q(x)
+    for m, i, g in zip(models, inputs, got):
+        with torch.no_grad():
+            exact, other = m(x[i]), m(x[1 - i])
+        spread = exact.std(0)
+        err = (g - exact) / spread
+        # rounding happens, and costs about 1% of the spread (random networks; worst of 256)
+        assert 0 < float(err.pow(2).mean().sqrt()) < 0.015 and float(err.abs().max()) < 0.06
+        assert ((g - other).abs() / spread).max() > 0.5                  # each reads its own input
+
+
+def test_quantized_stack_refuses_bad_inputs():
+    models = _scaled_models(40, (8,), (2, 3))
+    with pytest.raises(BiolabError, match="one input index"):
+        QuantizedVisionStack(models, [0])
+    with pytest.raises(BiolabError, match="unused"):
+        QuantizedVisionStack(models, [0, 2])
+    q = QuantizedVisionStack(models, [0, 0])
+    with pytest.raises(BiolabError, match=r"inputs shaped \(1, B, F\)"):
+        q(torch.rand(2, 1, 40))

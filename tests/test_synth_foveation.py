@@ -58,7 +58,7 @@ def test_eccentricity_covers_the_field():
     ecc = sample_targets(np.random.default_rng(1), 20000)["eccentricity"]
     frac = lambda lo, hi: float(((ecc >= lo) & (ecc < hi)).mean())
     assert ecc.max() < 80.0
-    assert 0.2 < frac(0, 5) < 0.3            # power 2: P(psi < 5) = sqrt(5/80) = 0.25
+    assert 0.36 < frac(0, 5) < 0.43          # power 3: P(psi < 5) = (5/80)^(1/3) = 0.397
     assert frac(45, 60) > 0.08 and frac(60, 80) > 0.08
 
 

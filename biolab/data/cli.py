@@ -31,7 +31,7 @@ def add_commands(sub) -> None:
     from .synthesis import DEFAULT_BATCH, DEFAULT_LAYOUT, DEFAULT_SCENE, DEFAULT_SPP
 
     synth = sub.add_parser("synth", help="synthesize training data").add_subparsers(dest="dataset", required=True)
-    p = synth.add_parser("foveation", help="both eyes' ONVs of a white sphere and the (dtheta, dphi) that foveate it")
+    p = synth.add_parser("foveation", help="both eyes' ONVs of a sphere and the (dtheta, dphi) that foveate it")
     p.add_argument("--n", type=int, required=True, help="pairs in total (a rerun resumes or extends)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
     p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")

@@ -128,14 +128,13 @@ class PairRenderer:
             raise BiolabError(f"{m} pairs need {calls} render seeds; got {len(seeds)}")
         if out is None:
             out = np.empty((m, 2, self.features), dtype=np.float32)
-        elif out.shape != (m, 2, self.features):
-            raise BiolabError(f"out has shape {out.shape}; it must be {(m, 2, self.features)}")
+        elif out.shape != (m, 2, self.features) or not out.flags.c_contiguous:
+            raise BiolabError(f"out has shape {out.shape}; it must be a C-contiguous {(m, 2, self.features)}")
         for c in range(calls):
             s = slice(c * per, min(m, (c + 1) * per))
             k = s.stop - s.start
             # A short last call repeats its first pair to fill the kernel's fixed batch.
             idx = np.r_[np.arange(s.start, s.stop), np.full(per - k, s.start)]
             poses = self.pose_matrices(np.asarray(target)[idx], np.asarray(radius)[idx], np.asarray(gaze)[idx])
-            onv = self.renderer.render_array(poses, seed=int(seeds[c]))
-            out[s] = onv.reshape(per, 2, -1)[:k]
+            self.renderer.render_array(poses, seed=int(seeds[c]), out=out[s].reshape(2 * k, -1))
         return out

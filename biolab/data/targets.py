@@ -11,9 +11,10 @@ The head sits at the origin looking along +z; the eyes are ``biolab.Binocular()`
 2. Each eye's initial gaze is drawn *around the target*, independently per eye: the gaze makes
    the angle ψ (the target's initial eccentricity) with the line from that eye to the sphere's
    centre, in a uniformly random direction about it. ψ = ``ecc_max_deg`` · u^``ecc_power``
-   (u uniform in [0, 1)): with the defaults (80°, power 2) a quarter of the targets lie within
-   5° of the line of sight (where the last, corrective saccades need precision) and the field
-   is covered out to 80° (the 167.5° retina's edge is 83.75°), half of them beyond 20°.
+   (u uniform in [0, 1)): with the defaults (80°, power 3) 40% of the targets lie within
+   5° of the line of sight and 23% within 1° (where the last, corrective saccades need their
+   precision) and the field is covered out to 80° (the 167.5° retina's edge is 83.75°), 37% of
+   them beyond 20°.
    Gazes whose |φ| would exceed ``max_gaze_phi_deg`` (30°, about the eye's elevation range)
    get a new direction about the target, ψ kept. Why the limit: the label (Δθ, Δφ) of a target
    at a given place *on the retina* depends on the current φ (Δθ ≈ x / cos φ for a small
@@ -24,6 +25,12 @@ The head sits at the origin looking along +z; the eyes are ``biolab.Binocular()`
 3. The label of an eye is (Δθ, Δφ) = (θ*, φ*) − (θ, φ), degrees: the target's gaze angles
    (:func:`biolab.eye.gaze_angles` of the centre seen from that eye) minus the current ones,
    Δθ wrapped into (−180°, 180°]. Rotating the eye by the label foveates the centre exactly.
+
+4. The sphere's colour, one per render call, is drawn from ``colors``. The training default is
+   :data:`MUTED_COLORS`: 64 greys and pale tints (brightness 0.15–1, every channel 0.6–1 of the
+   brightest, so saturation ≤ 0.4), so that a network learns the sphere's outline rather than
+   one white; the evaluation's saturated red, green, blue and yellow (saturation ≥ 0.78,
+   :data:`EVAL_RANGES`) lie outside that range.
 
 Random gazes rather than a fixed primary gaze make the label differ from the target's own
 angles, so a network cannot learn "where is the sphere in the head" instead of "where is it
@@ -43,6 +50,17 @@ from ..eye import INTERPUPILLARY_M
 EYE_POSITIONS = np.array([[INTERPUPILLARY_M / 2, 0.0, 0.0], [-INTERPUPILLARY_M / 2, 0.0, 0.0]])
 
 
+def muted_palette(n: int = 64, seed: int = 0) -> tuple[tuple[float, float, float], ...]:
+    """``n`` reproducible greys and pale tints: brightness U(0.15, 1), each channel U(0.6, 1) of it."""
+    rng = np.random.default_rng([seed, 0xC010])
+    rgb = rng.uniform(0.15, 1.0, size=(n, 1)) * rng.uniform(0.6, 1.0, size=(n, 3))
+    return tuple(tuple(round(float(c), 4) for c in row) for row in rgb)
+
+
+#: The training set's sphere colours (module docstring, item 4).
+MUTED_COLORS = muted_palette()
+
+
 @dataclass(frozen=True)
 class TargetRanges:
     """The randomisation of the foveation targets (defaults: the training set's).
@@ -60,8 +78,7 @@ class TargetRanges:
     max_gaze_phi_deg:
         Largest |φ| of an initial gaze.
     colors:
-        RGB reflectances of the sphere, one drawn per render batch (the training set is white,
-        0.8 as the bundled scene).
+        RGB reflectances of the sphere, one drawn per render batch (training: :data:`MUTED_COLORS`).
     """
 
     radius_m: tuple[float, float] = (0.05, 0.10)
@@ -69,9 +86,9 @@ class TargetRanges:
     azimuth_deg: tuple[float, float] = (-40.0, 40.0)
     elevation_deg: tuple[float, float] = (-20.0, 20.0)
     ecc_max_deg: float = 80.0
-    ecc_power: float = 2.0
+    ecc_power: float = 3.0
     max_gaze_phi_deg: float = 30.0
-    colors: tuple[tuple[float, float, float], ...] = ((0.8, 0.8, 0.8),)
+    colors: tuple[tuple[float, float, float], ...] = MUTED_COLORS
 
     def __post_init__(self):
         for name in ("radius_m", "distance_m", "azimuth_deg", "elevation_deg"):
@@ -104,8 +121,8 @@ class TargetRanges:
                       for k, v in d.items() if k in known})
 
 
-#: Evaluation targets: sizes just outside the training range on both sides, coloured spheres
-#: (the network was trained on white) and the full training field of distances and angles.
+#: Evaluation targets: sizes just outside the training range on both sides, saturated spheres
+#: (training saw greys and pale tints) and the full training field of distances and angles.
 EVAL_RANGES = TargetRanges(radius_m=(0.035, 0.12), distance_m=(0.5, 1.0),
                            colors=((0.8, 0.1, 0.1), (0.1, 0.7, 0.1), (0.2, 0.3, 0.9), (0.9, 0.8, 0.1)))
 #: Radii the evaluation refuses (inside the training range): targets are redrawn there.

@@ -38,6 +38,6 @@ def add_commands(sub) -> None:
     p.add_argument("--batch", type=int, default=256, help="views per render call (default 256)")
     p.add_argument("--spp", type=int, help="samples per photoreceptor (default: the training set's)")
     p.add_argument("--training-targets", action="store_true",
-                   help="diagnostic: targets from the training ranges (white, training sizes), new seeds")
+                   help="diagnostic: targets from the training ranges (training colours and sizes), new seeds")
     p.add_argument("-o", "--output", default="out/eval_foveation", help="output folder")
     p.set_defaults(func=cmd_eval_foveation)

@@ -1,9 +1,9 @@
 """Closed-loop foveation: saccade after saccade onto targets the networks never saw.
 
 For every target (:data:`biolab.data.targets.EVAL_RANGES`: new seeds; radii just outside the
-training range on both sides, 3.5–5 cm and 10–12 cm; red, green, blue and yellow spheres where
-training saw only white; initial eccentricity uniform in 0–80°), each eye starts at its drawn
-gaze; a *policy* maps the eye's ONV to (Δθ, Δφ) and the eye turns by it; the retina is
+training range on both sides, 3.5–5 cm and 10–12 cm; saturated red, green, blue and yellow
+spheres where training saw greys and pale tints; initial eccentricity uniform in 0–80°), each
+eye starts at its drawn gaze; a *policy* maps the eye's ONV to (Δθ, Δφ) and the eye turns by it; the retina is
 rendered again at the new gaze, and so on. The error after saccade s is the angle between the
 gaze and the line from the eye to the sphere's centre. Policies: the trained network(s), and in
 the same run on the same targets and render seeds the non-learned centroid baselines
@@ -208,7 +208,7 @@ def evaluate(models: dict, out_dir=None, n: int = DEFAULT_N, seed: int = DEFAULT
     baselines:
         Also run the centroid baselines.
     training_targets:
-        Diagnostic: draw targets from the training set's ranges (white, training sizes; new seeds,
+        Diagnostic: draw targets from the training set's ranges (training colours and sizes; new seeds,
         eccentricity still uniform) instead of the unseen ones, to separate generalisation from fit.
 
     Returns

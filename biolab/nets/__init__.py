@@ -7,9 +7,9 @@
 """
 
 from .scaled import ScaledNet
-from .stacked import VisionStack
+from .stacked import QuantizedVisionStack, VisionStack
 from .vision import (ACTIVATIONS, INITIALISERS, PAPER_HIDDEN, VisionDNN, foveation_dnn,
                      limb_vision_dnn)
 
-__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "ScaledNet", "VisionDNN", "VisionStack", "foveation_dnn",
+__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "QuantizedVisionStack", "ScaledNet", "VisionDNN", "VisionStack", "foveation_dnn",
            "limb_vision_dnn"]

@@ -5,6 +5,12 @@ eye's ONV). Evaluated one by one that is 70 small matrix-vector products; stacke
 ``baddbmm`` over the 10 networks, which is what :class:`VisionStack` does. Outputs narrower than
 the widest (foveation's 2 beside limb vision's 3) are zero-padded in the last layer and cut off on
 return, so each network's result equals its own forward pass.
+
+At batch 1 a step is bound by memory, not arithmetic: every weight is read once, and the
+10,800-wide first layers hold 94% of them (437 MiB in float32, more than DRAM delivers in 5 ms
+on two cores). :class:`QuantizedVisionStack` stores those first layers in int8 (a quarter of the
+bytes), with each network's input scaling folded into them so that the five networks of an eye
+share one raw ONV and one matrix product; the small later layers stay float32.
 """
 
 from __future__ import annotations
@@ -19,7 +25,69 @@ from .scaled import ScaledNet
 from .vision import ACTIVATIONS, VisionDNN
 
 
-class VisionStack(nn.Module):
+def _nets(models: Sequence[nn.Module], who: str) -> list[VisionDNN]:
+    nets = [m.net if isinstance(m, ScaledNet) else m for m in models]
+    if not nets or not all(isinstance(n, VisionDNN) for n in nets):
+        raise BiolabError(f"{who} needs a non-empty list of VisionDNN or ScaledNet models")
+    key = lambda n: (n.config["in_features"], tuple(n.config["hidden"]), n.config["activation"])
+    if len({key(n) for n in nets}) != 1:
+        raise BiolabError(f"{who} needs networks with the same input size, hidden widths and activation")
+    scaled = [isinstance(m, ScaledNet) for m in models]
+    if any(scaled) and not all(scaled):
+        raise BiolabError(f"{who} needs all models scaled (ScaledNet) or none")
+    return nets
+
+
+def _linears(net: VisionDNN) -> list[nn.Linear]:
+    return [m for m in net.layers if isinstance(m, nn.Linear)]
+
+
+def _stack_layers(nets, width: int, dtype, first: int = 0) -> tuple[nn.ParameterList, nn.ParameterList]:
+    """Layers ``first…`` of ``nets`` as stacked ``(M, in, out)`` weights and ``(M, 1, out)`` biases."""
+    linears = [_linears(n) for n in nets]
+    ws, bs = [], []
+    for depth in range(first, len(linears[0])):
+        w = [ls[depth].weight.detach() for ls in linears]
+        b = [ls[depth].bias.detach() for ls in linears]
+        if depth == len(linears[0]) - 1:          # pad the output layer to the widest
+            w = [torch.cat([x, x.new_zeros(width - len(x), x.shape[1])]) for x in w]
+            b = [torch.cat([x, x.new_zeros(width - len(x))]) for x in b]
+        ws.append(nn.Parameter(torch.stack(w).transpose(1, 2).contiguous().to(dtype), requires_grad=False))
+        bs.append(nn.Parameter(torch.stack(b).unsqueeze(1).to(dtype), requires_grad=False))
+    return nn.ParameterList(ws), nn.ParameterList(bs)
+
+
+class _Stacked(nn.Module):
+    """What both stacks share: the stacked layers after the first, and the output scaling."""
+
+    def _init_common(self, models, nets, dtype, first: int) -> None:
+        self.outputs = [n.config["out_features"] for n in nets]
+        width = max(self.outputs)
+        self.weights, self.biases = _stack_layers(nets, width, dtype, first)
+        self.activation = ACTIVATIONS[nets[0].config["activation"]]()
+        self.scaled = isinstance(models[0], ScaledNet)
+        if self.scaled:
+            pad = lambda t, v: torch.cat([t, t.new_full((width - len(t),), v)])
+            self.register_buffer("out_mean", torch.stack([pad(m.out_mean, 0.0) for m in models]).unsqueeze(1))
+            self.register_buffer("out_scale", torch.stack([pad(m.out_scale, 1.0) for m in models]).unsqueeze(1))
+
+    def _rest(self, x: torch.Tensor, activate_first: bool) -> list[torch.Tensor]:
+        """Run the stacked layers on ``x`` ``(M, B, ·)`` and unscale: the list of M outputs."""
+        if activate_first:
+            x = self.activation(x)
+        x = x.to(self.weights[0].dtype) if len(self.weights) else x
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if i < last:
+                x = self.activation(x)
+        x = x.float()
+        if self.scaled:
+            x = x * self.out_scale + self.out_mean
+        return [x[m, :, :k] for m, k in enumerate(self.outputs)]
+
+
+class VisionStack(_Stacked):
     """Stacked weights of networks that share input size, hidden widths and activation.
 
     Parameters
@@ -34,38 +102,11 @@ class VisionStack(nn.Module):
 
     def __init__(self, models: Sequence[nn.Module], dtype: torch.dtype = torch.float32):
         super().__init__()
-        nets = [m.net if isinstance(m, ScaledNet) else m for m in models]
-        if not nets or not all(isinstance(n, VisionDNN) for n in nets):
-            raise BiolabError("VisionStack needs a non-empty list of VisionDNN or ScaledNet models")
-        key = lambda n: (n.config["in_features"], tuple(n.config["hidden"]), n.config["activation"])
-        if len({key(n) for n in nets}) != 1:
-            raise BiolabError("VisionStack needs networks with the same input size, hidden widths and "
-                              "activation")
-        self.outputs = [n.config["out_features"] for n in nets]
-        width = max(self.outputs)
-        linears = [[m for m in n.layers if isinstance(m, nn.Linear)] for n in nets]
-        ws, bs = [], []
-        for depth in range(len(linears[0])):
-            w = [ls[depth].weight.detach() for ls in linears]
-            b = [ls[depth].bias.detach() for ls in linears]
-            if depth == len(linears[0]) - 1:          # pad the output layer to the widest
-                w = [torch.cat([x, x.new_zeros(width - len(x), x.shape[1])]) for x in w]
-                b = [torch.cat([x, x.new_zeros(width - len(x))]) for x in b]
-            ws.append(nn.Parameter(torch.stack(w).transpose(1, 2).contiguous().to(dtype), requires_grad=False))
-            bs.append(nn.Parameter(torch.stack(b).unsqueeze(1).to(dtype), requires_grad=False))
-        self.weights, self.biases = nn.ParameterList(ws), nn.ParameterList(bs)
-        self.activation = ACTIVATIONS[nets[0].config["activation"]]()
-        scaled = [isinstance(m, ScaledNet) for m in models]
-        if any(scaled) and not all(scaled):
-            raise BiolabError("VisionStack needs all models scaled (ScaledNet) or none")
-        if all(scaled):
-            pad = lambda t: torch.cat([t, t.new_ones(width - len(t))])
+        nets = _nets(models, "VisionStack")
+        self._init_common(models, nets, dtype, first=0)
+        if self.scaled:
             self.register_buffer("in_mean", torch.stack([m.in_mean for m in models]).unsqueeze(1))
             self.register_buffer("in_scale", torch.stack([m.in_scale for m in models]).unsqueeze(1))
-            self.register_buffer("out_mean", torch.stack([torch.cat([m.out_mean, m.out_mean.new_zeros(width - len(m.out_mean))]) for m in models]).unsqueeze(1))
-            self.register_buffer("out_scale", torch.stack([pad(m.out_scale) for m in models]).unsqueeze(1))
-        else:
-            self.in_mean = None
 
     @torch.no_grad()
     def forward(self, onvs: torch.Tensor) -> list[torch.Tensor]:
@@ -73,14 +114,80 @@ class VisionStack(nn.Module):
         if onvs.dim() != 3 or onvs.shape[0] != len(self.outputs):
             raise BiolabError(f"VisionStack expects ONVs shaped ({len(self.outputs)}, B, F), got "
                               f"{tuple(onvs.shape)}")
-        x = onvs if self.in_mean is None else (onvs - self.in_mean) / self.in_scale
-        x = x.to(self.weights[0].dtype)
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            x = torch.baddbmm(b, x, w)
-            if i < last:
-                x = self.activation(x)
-        x = x.float()
-        if self.in_mean is not None:
-            x = x * self.out_scale + self.out_mean
-        return [x[m, :, :k] for m, k in enumerate(self.outputs)]
+        x = onvs if not self.scaled else (onvs - self.in_mean) / self.in_scale
+        return self._rest(x, activate_first=False)
+
+
+class QuantizedVisionStack(_Stacked):
+    """:class:`VisionStack` with int8 first layers shared per input: the fast batch-1 control step.
+
+    The networks that read the same input share one centring ``μ̄`` (the mean of their input
+    means), subtracted before the product so that the rounding errors scale with the input's
+    deviations rather than its level; each network's own standardisation is folded into its
+    first layer (``W' = W / s``, ``b' = b − W' (μ − μ̄)``, exact in float64); the first layers of
+    those networks are concatenated into one matrix, stored in int8 with one scale per output
+    unit (symmetric round-to-nearest, ``scale = max |W'_row| / 127``). The
+    product runs in bfloat16 on int8 weights (``torch._weight_int8pack_mm``), bias and the later
+    layers in float32. The quantisation error is measured, not assumed: ``benchmarks/
+    bench_inference.py`` reports it against the float stack.
+
+    Parameters
+    ----------
+    models
+        :class:`~biolab.nets.ScaledNet` or bare :class:`~biolab.nets.VisionDNN` modules.
+    inputs
+        For each network, the index of the input it reads (e.g. its eye: 0 left, 1 right).
+    """
+
+    def __init__(self, models: Sequence[nn.Module], inputs: Sequence[int]):
+        super().__init__()
+        nets = _nets(models, "QuantizedVisionStack")
+        inputs = [int(i) for i in inputs]
+        if len(inputs) != len(nets) or min(inputs) < 0:
+            raise BiolabError(f"QuantizedVisionStack: give one input index >= 0 per network "
+                              f"({len(nets)}), got {inputs}")
+        self.num_inputs = max(inputs) + 1
+        if sorted(set(inputs)) != list(range(self.num_inputs)):
+            raise BiolabError(f"QuantizedVisionStack: inputs {inputs} leave an input index unused")
+        self._init_common(models, nets, torch.float32, first=1)
+        self.groups = [[m for m, i in enumerate(inputs) if i == e] for e in range(self.num_inputs)]
+        order = [m for g in self.groups for m in g]
+        self.register_buffer("order", torch.tensor([order.index(m) for m in range(len(nets))]))
+        self.k_pad = -nets[0].config["in_features"] % 16
+        for e, group in enumerate(self.groups):
+            centre = (torch.stack([models[m].in_mean for m in group]).double().mean(0) if self.scaled
+                      else torch.zeros(nets[0].config["in_features"], dtype=torch.float64))
+            w, b = zip(*(self._folded(models[m], nets[m], centre) for m in group))
+            w, b = torch.cat(w), torch.cat(b)
+            # the int8 kernel reads the reduction axis in blocks of 16: zero columns fill the last
+            w = nn.functional.pad(w, (0, self.k_pad))
+            scale = (w.abs().amax(dim=1) / 127.0).clamp(min=1e-30)
+            self.register_buffer(f"q{e}", torch.round(w / scale[:, None]).to(torch.int8).contiguous())
+            self.register_buffer(f"s{e}", scale.to(torch.bfloat16))
+            self.register_buffer(f"b{e}", b.float())
+            self.register_buffer(f"c{e}", nn.functional.pad(centre.float(), (0, self.k_pad)))
+
+    def _folded(self, model, net, centre) -> tuple[torch.Tensor, torch.Tensor]:
+        layer = _linears(net)[0]
+        w, b = layer.weight.detach().double(), layer.bias.detach().double()
+        if self.scaled:
+            w = w / model.in_scale.double()[None, :]
+            b = b - w @ (model.in_mean.double() - centre)
+        if len(self.weights) == 0:     # a network without hidden layers: pad to the widest output
+            pad = max(self.outputs) - len(b)
+            w, b = torch.cat([w, w.new_zeros(pad, w.shape[1])]), torch.cat([b, b.new_zeros(pad)])
+        return w, b
+
+    @torch.no_grad()
+    def forward(self, inputs: torch.Tensor) -> list[torch.Tensor]:
+        """``inputs`` ``(E, B, F)``, one raw batch per input → list of the M networks' outputs."""
+        if inputs.dim() != 3 or inputs.shape[0] != self.num_inputs:
+            raise BiolabError(f"QuantizedVisionStack expects inputs shaped ({self.num_inputs}, B, F), got "
+                              f"{tuple(inputs.shape)}")
+        x = nn.functional.pad(inputs, (0, self.k_pad))
+        first = [torch._weight_int8pack_mm((x[e] - getattr(self, f"c{e}")).to(torch.bfloat16), getattr(self, f"q{e}"),
+                                           getattr(self, f"s{e}")).float() + getattr(self, f"b{e}")
+                 for e in range(self.num_inputs)]
+        b = inputs.shape[1]
+        x = torch.cat(first, dim=1).view(b, len(self.outputs), -1).transpose(0, 1)[self.order]
+        return self._rest(x, activate_first=len(self.weights) > 0)

@@ -111,17 +111,19 @@ class RetinaRenderer:
             params[f"optics_{key}"] = float(value)
         params.update()
 
-    def render_array(self, poses, seed: int = 0) -> np.ndarray:
+    def render_array(self, poses, seed: int = 0, out: np.ndarray | None = None) -> np.ndarray:
         """ONVs only, ``(B, F)`` float32, of the views posed by ``poses`` ``(B, 4, 4)``.
 
         The fast path of batch pipelines (training-data synthesis): the eyes are those of the
         renderer with new world poses (as :func:`biolab.eye.poses` makes them), and no
         :class:`OpticNerve` (chief rays, metadata) is built. A later :meth:`render` poses the
-        views from its eyes again.
+        views from its eyes again. ``out``, a ``(b, F)`` array of any float dtype with
+        ``b <= B``, receives the first ``b`` views instead (the film is reordered and converted
+        in one pass; returned).
         """
         self.sensor.set_poses(poses, self.retina_index)
         self._posed_from_eyes = False
-        return self._onv(seed)
+        return self._onv(seed, out)
 
     def render(self, eyes: Sequence[Eye] | None = None, seed: int = 0) -> OpticNerve:
         """Render every view's ONV; ``eyes`` optionally gives new poses first.
@@ -144,7 +146,7 @@ class RetinaRenderer:
                           self.mode, {"variant": self.variant, "spp": self.spp, "seed": seed,
                                       "optics": self.eyes[0].optics})
 
-    def _onv(self, seed: int) -> np.ndarray:
+    def _onv(self, seed: int, out: np.ndarray | None = None) -> np.ndarray:
         import mitsuba as mi
 
         use_variant(self.variant)
@@ -161,10 +163,22 @@ class RetinaRenderer:
             if isinstance(exc.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
+        if out is not None:
+            b, n = len(out), self.retinas[0].n
+            if out.ndim != 2 or b > len(self.eyes) or out.shape[1] != n * (3 if self.mode == "rgb" else 1):
+                raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, "
+                                  f"{n * (3 if self.mode == 'rgb' else 1)})")
         if self.mode == "rgb":
-            return np.ascontiguousarray(img[..., :3].transpose(0, 2, 1).reshape(len(self.eyes), -1))
+            if out is None:
+                return np.ascontiguousarray(img[..., :3].transpose(0, 2, 1).reshape(len(self.eyes), -1))
+            np.copyto(out.reshape(b, 3, n), img[:b, :, :3].transpose(0, 2, 1), casting="same_kind")
+            return out
         classes = np.stack([self.retinas[i].classes for i in self.retina_index]).astype(np.int64)
-        return np.take_along_axis(img, classes[..., None], axis=2)[..., 0]
+        onv = np.take_along_axis(img, classes[..., None], axis=2)[..., 0]
+        if out is None:
+            return onv
+        out[:] = onv[:b]
+        return out
 
     def chief_rays(self) -> tuple[np.ndarray, np.ndarray]:
         """(B, N, 3) world origins and directions of the rays through the pupil centre."""

@@ -156,10 +156,13 @@ def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
 
 
 def _standardization(data: FoveationData, rows) -> dict:
-    """Per-feature mean and spread of the training inputs and targets, in one streamed pass.
+    """Per-feature input mean, one input scale, and per-output mean and spread, in one streamed pass.
 
-    Spreads are floored at 1% of the mean input spread: photoreceptors that never see the target
-    (spread 0) stay at 0 after standardisation instead of dividing by zero.
+    The inputs share one scale, the root-mean-square of the per-photoreceptor spreads: scaling
+    each photoreceptor by its own spread blew up the far periphery, which the sphere rarely
+    reaches (spread ≈ 0.001, so a hit fed the first layer values of hundreds of σ and made the
+    gradients spiky), and it would erase the irradiance ratios between photoreceptors and colour
+    channels that a physical input carries.
     """
     s1 = np.zeros(data.num_features); s2 = np.zeros(data.num_features)
     t1 = np.zeros(2); t2 = np.zeros(2); count = 0
@@ -172,7 +175,7 @@ def _standardization(data: FoveationData, rows) -> dict:
     mean, tmean = s1 / count, t1 / count
     std = np.sqrt(np.maximum(s2 / count - mean ** 2, 0.0))
     tstd = np.sqrt(np.maximum(t2 / count - tmean ** 2, 0.0))
-    return dict(in_mean=mean, in_scale=np.maximum(std, max(0.01 * std.mean(), 1e-8)),
+    return dict(in_mean=mean, in_scale=np.full_like(std, max(float(np.sqrt(np.mean(std ** 2))), 1e-8)),
                 out_mean=tmean, out_scale=np.maximum(tstd, 1e-6))
 
 
