@@ -54,9 +54,11 @@ def test_a_wrong_network_fails_the_table(renderer, tmp_path):
              "scene": "foveation", "spp": 1, "variant": "llvm_ad_rgb", "features": f}
     net.meta = {"dataset_attrs": attrs, "eye": "left"}
     net.eval()
-    summary = evaluate({"left": net}, out_dir=tmp_path, n=64, batch=64, progress=False)
+    summary = evaluate({"left": net}, out_dir=tmp_path, n=64, batch=64, int8=True, progress=False)
     within = summary["methods"]["network"]["left"]["3"]["within"]
     assert within["median"] > 10
+    fast = summary["methods"]["network, int8"]["left"]["3"]["within"]       # the control loop's path
+    assert abs(fast["median"] - within["median"]) < 0.05 * within["median"]
     base = summary["methods"]["centroid, area-weighted"]["left"]["3"]["within"]
     assert base["median"] < within["median"]
     assert json.loads((tmp_path / "foveation_eval.json").read_text())["methods"]["network"]

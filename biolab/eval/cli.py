@@ -19,7 +19,7 @@ def cmd_eval_foveation(args) -> None:
             raise BiolabError(f"two models for the {eye} eye; give MODEL_LEFT then MODEL_RIGHT")
         models[eye] = model
     summary = evaluate(models, out_dir=args.output, n=args.n, seed=args.seed, saccades=args.saccades,
-                       batch=args.batch, spp=args.spp, training_targets=args.training_targets)
+                       batch=args.batch, spp=args.spp, training_targets=args.training_targets, int8=args.int8)
     print(markdown(summary))
     print(f"wrote {args.output}/foveation_eval.json, .md and .png")
 
@@ -39,5 +39,7 @@ def add_commands(sub) -> None:
     p.add_argument("--spp", type=int, help="samples per photoreceptor (default: the training set's)")
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: targets from the training ranges (training colours and sizes), new seeds")
+    p.add_argument("--int8", action="store_true",
+                   help="also run the networks through the control loop's int8 fast path (QuantizedVisionStack)")
     p.add_argument("-o", "--output", default="out/eval_foveation", help="output folder")
     p.set_defaults(func=cmd_eval_foveation)

@@ -30,15 +30,27 @@ BAR_DEG = 0.5
 EVAL_ECC_POWER = 1.0            # eccentricity uniform over the field
 
 
-def network_policy(model, batch: int = 512):
-    """A policy from a loaded model (raw ONVs (B, F) → (B, 2) degrees)."""
+def network_policy(model, batch: int = 512, int8: bool = False):
+    """A policy from a loaded model (raw ONVs (B, F) → (B, 2) degrees).
+
+    ``int8`` evaluates it as the control loop's fast path does, through
+    :class:`biolab.nets.QuantizedVisionStack` (int8 first layer, bfloat16 product).
+    """
     import torch
+
+    if int8:
+        from ..nets import QuantizedVisionStack
+
+        stack = QuantizedVisionStack([model], [0])
+        forward = lambda x: stack(x[None])[0]
+    else:
+        forward = model
 
     def policy(onv, gaze):
         out = []
         with torch.no_grad():
             for i in range(0, len(onv), batch):
-                out.append(model(torch.from_numpy(np.ascontiguousarray(onv[i:i + batch], dtype=np.float32))).numpy())
+                out.append(forward(torch.from_numpy(np.ascontiguousarray(onv[i:i + batch], dtype=np.float32))).numpy())
         return np.concatenate(out).astype(float)
 
     return policy
@@ -192,7 +204,8 @@ def plot(summary: dict):
 
 def evaluate(models: dict, out_dir=None, n: int = DEFAULT_N, seed: int = DEFAULT_SEED,
              saccades: int = DEFAULT_SACCADES, batch: int = 256, spp: int | None = None,
-             baselines: bool = True, training_targets: bool = False, progress: bool = True) -> dict:
+             baselines: bool = True, training_targets: bool = False, int8: bool = False,
+             progress: bool = True) -> dict:
     """Evaluate trained foveation networks and the baselines; optionally write JSON, Markdown, PNG.
 
     Parameters
@@ -210,6 +223,9 @@ def evaluate(models: dict, out_dir=None, n: int = DEFAULT_N, seed: int = DEFAULT
     training_targets:
         Diagnostic: draw targets from the training set's ranges (training colours and sizes; new seeds,
         eccentricity still uniform) instead of the unseen ones, to separate generalisation from fit.
+    int8:
+        Also run the networks as the control loop's int8 fast path does ("network, int8"), on the
+        same targets and render seeds, to measure what the quantisation costs.
 
     Returns
     -------
@@ -226,6 +242,8 @@ def evaluate(models: dict, out_dir=None, n: int = DEFAULT_N, seed: int = DEFAULT
         raise BiolabError("the two models were trained on different retinas or scenes; evaluate them apart")
     renderer = renderer_for(attrs[0], batch=batch, spp=spp)
     policies = {"network": {eye: network_policy(m) for eye, m in models.items()}}
+    if int8:
+        policies["network, int8"] = {eye: network_policy(m, int8=True) for eye, m in models.items()}
     if baselines:
         dirs = eye_frame_directions(renderer)
         e = {"left": 0, "right": 1}
