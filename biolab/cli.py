@@ -18,6 +18,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "biolab.train.cli",
     "biolab.eval.cli",
     "biolab.bridge.cli",
+    "biolab.reaching.cli",
 )
 
 
@@ -29,6 +30,15 @@ def floats(text: str, count: int, what: str) -> tuple[float, ...]:
     if len(values) != count:
         raise BiolabError(f"{what} {text!r} must be {count} comma-separated numbers")
     return values
+
+
+def subcommands(parser: argparse.ArgumentParser, dest: str) -> argparse._SubParsersAction:
+    """The subcommands of ``parser`` (made on first use, optional), so a package can add its
+    commands under another package's (``biolab body reach`` under ``biolab body``)."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return action
+    return parser.add_subparsers(dest=dest, metavar="COMMAND")
 
 
 def params(pairs: list[str]) -> dict:

@@ -99,6 +99,8 @@ def cmd_body(args) -> None:
     from ..cli import floats
     from ..viz import save_png
 
+    if not args.png:
+        raise BiolabError("biolab body: give --png FILE (the picture to write), or a subcommand (biolab body --help)")
     use_variant(args.variant)
     size = tuple(int(v) for v in floats(args.size, 2, "--size"))
     fig, scene, eyes = body_figure(_pairs(args.pose, "--pose"), _pairs(args.activation, "--activation"),
@@ -116,7 +118,7 @@ def cmd_body(args) -> None:
 def add_commands(sub) -> None:
     """Add ``biolab body`` to the ``biolab`` command's subparsers."""
     p = sub.add_parser("body", help="picture the body (muscles by activation) beside both retinas' response maps")
-    p.add_argument("--png", required=True, metavar="FILE", help="the picture to write")
+    p.add_argument("--png", metavar="FILE", help="the picture to write (required without a subcommand)")
     p.add_argument("--pose", action="append", metavar="JOINT=DEG",
                    help="a joint angle in degrees, e.g. shoulder_elv_l=90 (repeatable)")
     p.add_argument("--activation", action="append", metavar="PART=A",

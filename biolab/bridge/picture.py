@@ -87,6 +87,12 @@ def part_activations(model, data, parts: Sequence[str]) -> dict[str, float]:
             for p in sorted(set(parts[muscle])) if p != "world"}
 
 
+def colour_by_activation(scene) -> None:
+    """Colour the scene's parts (what the retinas see) by the mean activation of each part's muscles now."""
+    if scene.model.nu:
+        scene.set_activation(part_activations(scene.model, scene.data, actuator_parts(scene.model, scene.parts)))
+
+
 def muscle_tubes(model, data, parts: Sequence[str], act=None, radius: float = PICTURE["muscle_radius"],
                  segments: int = 8):
     """Triangles of every tendon-driven actuator's current path, as open tubes.
@@ -195,7 +201,7 @@ def external_view(scene, eyes=None, *, size=PICTURE["size"], spp: int = PICTURE[
             colors = np.where(is_body[gm.slot][:, None], np.asarray(PICTURE["bone"]), colors)
             faces = np.concatenate([faces, mf + len(verts)])
             verts, colors = np.concatenate([verts, mv]), np.concatenate([colors, mc])
-    origin, target = _camera(scene, eyes, origin, target)
+    origin, target = camera_pose(scene, eyes, origin, target)
     props = mi.Properties()
     props["bsdf"] = mi.load_dict({"type": "diffuse",
                                   "reflectance": {"type": "mesh_attribute", "name": "vertex_color"}})
@@ -222,8 +228,24 @@ def display_image(image: np.ndarray, percentile: float = 99.0) -> np.ndarray:
     return srgb_encode(np.clip(image / white, 0, 1))
 
 
-def _camera(scene, eyes, origin, target):
-    data, gm = scene.data, scene.meshes
+def camera_pose(scene, eyes=None, origin=None, target=None, azimuth: float = PICTURE["azimuth"],
+                elevation: float = PICTURE["elevation"], distance: float = PICTURE["distance"]):
+    """Where :func:`external_view`'s camera stands and what it looks at, world metres.
+
+    Parameters
+    ----------
+    scene, eyes, origin, target:
+        As :func:`external_view`: by default the camera looks at the centre of the body's geoms
+        from in front of the eyes' mean gaze (or from the body's front, -y, without eyes).
+    azimuth, elevation, distance:
+        Degrees to the body's left (negative: its right) and above, and metres away.
+
+    Returns
+    -------
+    (origin, target)
+        Two (3,) arrays; pass them to :func:`external_view` to keep a camera fixed over frames.
+    """
+    data = scene.data
     body = ~np.isin(scene.parts[scene.geoms], PROPS)
     if target is None:
         pts = data.geom_xpos[scene.geoms[body]] if body.any() else data.geom_xpos[scene.geoms]
@@ -238,10 +260,10 @@ def _camera(scene, eyes, origin, target):
         if np.linalg.norm(front) < 1e-6:
             front = np.array([0.0, -1.0, 0.0])
         front /= np.linalg.norm(front)
-        az, el = np.radians(PICTURE["azimuth"]), np.radians(PICTURE["elevation"])
+        az, el = np.radians(azimuth), np.radians(elevation)
         side = np.cross([0.0, 0.0, 1.0], front)
         direction = np.cos(el) * (np.cos(az) * front + np.sin(az) * side) + np.sin(el) * np.array([0, 0, 1.0])
-        origin = target + PICTURE["distance"] * direction
+        origin = target + distance * direction
     origin = _point(origin, "camera origin")
     if np.linalg.norm(origin - target) < 1e-6:
         raise BiolabError("the camera origin and its target must differ")
@@ -283,9 +305,8 @@ def plot_body(scene, eyes, *, onv=None, retina_spp: int = 16, activation: bool =
     eyes = list(eyes)
     if len(eyes) != 2:
         raise BiolabError(f"plot_body draws two eyes (left, right); got {len(eyes)}")
-    if activation and scene.model.nu:
-        scene.set_activation(part_activations(scene.model, scene.data,
-                                              actuator_parts(scene.model, scene.parts)))
+    if activation:
+        colour_by_activation(scene)
     if onv is None:
         onv = scene.render(eyes, spp=retina_spp)
     image = external_view(scene, eyes, **view)
