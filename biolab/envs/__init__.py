@@ -12,6 +12,10 @@ Registered ids (keyword arguments of ``gymnasium.make`` go to the class):
 ``biolab/Foveation-v0``
     :class:`~biolab.envs.foveation.FoveationEnv`: turn both eyes onto a sphere, seeing their ONVs.
 
+``biolab/Reaching-v0``
+    :class:`~biolab.envs.reaching.ReachingEnv`: drive a hand (or foot) to a red sphere with the
+    complex's muscles, seeing both retinas' ONVs of the live body scene.
+
 ``gymnasium.make("biolab.envs:biolab/Foveation-v0")`` imports this module itself.
 """
 
@@ -20,7 +24,9 @@ from __future__ import annotations
 import gymnasium
 
 from .foveation import FoveationEnv
+from .reaching import ReachingEnv
 
-__all__ = ["FoveationEnv"]
+__all__ = ["FoveationEnv", "ReachingEnv"]
 
 gymnasium.register(id="biolab/Foveation-v0", entry_point="biolab.envs.foveation:FoveationEnv")
+gymnasium.register(id="biolab/Reaching-v0", entry_point="biolab.envs.reaching:ReachingEnv")

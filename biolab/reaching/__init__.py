@@ -13,10 +13,10 @@ through the bridge), :mod:`.plots` (distance curves, final-error histograms), :m
 """
 
 from .episode import (COMPLEXES, FRAME_TIMES, Policy, Reach, ReachEpisode, State, draw_reach, look_at,
-                      reach_episodes, run_reach, show_target, teacher_policy)
+                      reach_episodes, run_reach, show_target, start_reach, teacher_policy)
 from .plots import ReachErrors, plot_distances, plot_final_errors
 from .sequence import ReachSequence
 
 __all__ = ["COMPLEXES", "FRAME_TIMES", "Policy", "Reach", "ReachEpisode", "ReachErrors", "ReachSequence",
            "State", "draw_reach", "look_at", "plot_distances", "plot_final_errors", "reach_episodes",
-           "run_reach", "show_target", "teacher_policy"]
+           "run_reach", "show_target", "start_reach", "teacher_policy"]

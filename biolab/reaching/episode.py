@@ -130,6 +130,37 @@ def look_at(body, point) -> None:
         body.set_gaze(theta, phi, side=eye.side)
 
 
+def start_reach(body, reach: Reach, visible: bool = True, tone=None) -> np.ndarray:
+    """Put the body at rest in the reach's start posture, the neck's activations at their tone.
+
+    Parameters
+    ----------
+    body, reach:
+        The :class:`biolab.body.Body` (reset here) and the :class:`Reach`.
+    visible:
+        Show the target (:func:`show_target`) and turn the eyes to it (:func:`look_at`).
+    tone:
+        The neck's activations (default ``body.neck_tone()``; pass it to save its computation).
+
+    Returns
+    -------
+    numpy.ndarray
+        The neck tone, to hold as the neck's controls during the reach.
+    """
+    m, d = body.model, body.data
+    body.reset()
+    if reach.start_qpos.shape != d.qpos.shape:
+        raise BiolabError(f"reach: start_qpos has {reach.start_qpos.size} values, the body's qpos {m.nq}")
+    d.qpos[:] = reach.start_qpos
+    mujoco.mj_forward(m, d)
+    tone = body.neck_tone() if tone is None else tone
+    d.act[m.actuator_actadr[body.group("neck").actuators]] = tone
+    if visible:
+        show_target(body, reach.target)
+        look_at(body, reach.target)
+    return tone
+
+
 @dataclass
 class State:
     """What a picture needs of an instant: time and MuJoCo's state vectors (copies)."""
@@ -250,16 +281,7 @@ def _run(body, reach: Reach, factory: Callable, duration: float, settle: float, 
     for t in frame_times:
         t = check_range("reach", "frame time", t, 0, settle)
         frame_steps.setdefault(int(round(t / dt)), len(frame_steps))
-    body.reset()
-    if reach.start_qpos.shape != d.qpos.shape:
-        raise BiolabError(f"reach: start_qpos has {reach.start_qpos.size} values, the body's qpos {m.nq}")
-    d.qpos[:] = reach.start_qpos
-    mujoco.mj_forward(m, d)
-    neck, tone = body.group("neck").actuators, body.neck_tone()
-    d.act[m.actuator_actadr[neck]] = tone
-    if visible:
-        show_target(body, reach.target)
-        look_at(body, reach.target)
+    neck, tone = body.group("neck").actuators, start_reach(body, reach, visible)
     policy = factory(body, reach.group)  # at the start posture: the teacher's rest posture
     start = d.site_xpos[g.end_effector_site].copy()
     path = MinimumJerk(start, reach.target, duration)
@@ -275,6 +297,9 @@ def _run(body, reach: Reach, factory: Callable, duration: float, settle: float, 
         cmd = policy(d, *path.at(k * dt))
         solution = getattr(cmd, "solution", None)
         residual.append(solution.relative_residual if solution is not None else np.nan)
+        # mj_step leaves the positions of the state it started from: those of the state reached
+        # (the next step recomputes them anyway, so the dynamics do not change)
+        mujoco.mj_kinematics(m, d)
         effector.append(d.site_xpos[g.end_effector_site].copy())
         activation.append(d.act[adr].mean())
     effector = np.array(effector)

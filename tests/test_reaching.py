@@ -1,0 +1,170 @@
+"""Reaching and kicking episodes, their pictures and error plots, and ``biolab body reach``.
+
+Oracles: the teacher's own protocol (:func:`biolab.control.reach_trials` on the same seed), MuJoCo's
+kinematics of the start posture, and a pinhole projection of the hand and target through the
+external view's camera.
+"""
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from biolab.body import build_body
+from biolab.cli import main
+from biolab.control import reach_trials
+from biolab.errors import BiolabError
+from biolab.reaching import (ReachErrors, ReachSequence, draw_reach, plot_final_errors, reach_episodes,
+                             run_reach)
+from biolab.bridge.picture import PICTURE
+
+SEED = 1  # trial 0 of seed 1: a 57 cm reach of the left arm the teacher ends within 1.5 cm (README)
+
+
+@pytest.fixture(scope="module")
+def body():
+    return build_body()
+
+
+@pytest.fixture(scope="module")
+def arm(body):
+    episodes, report = reach_episodes(body, "left_arm", n=1, seed=SEED, frame_times=(0.0, 0.3, 1.0))
+    return episodes[0], report
+
+
+def test_episode_is_reach_trials_trial(body, arm):
+    episode, report = arm
+    # The same draws, the same teacher and protocol: the same trial as reach_trials (the target
+    # sphere and the eyes turned to it change nothing of the arm's dynamics).
+    truth = reach_trials(body, "left_arm", n=1, seed=SEED)
+    assert report.distance == pytest.approx(truth.distance, abs=1e-9)
+    # reach_trials reads the effector after mj_step, which leaves the positions of the step
+    # before: its final error is this episode's distance one step (2 ms) before the end.
+    assert truth.final_error == pytest.approx([episode.distance[-2]], abs=1e-9)
+    assert report.final_error == [episode.distance[-1]]
+    assert abs(episode.distance[-1] - episode.distance[-2]) < 1e-3
+    assert episode.final_error < 0.02 and episode.start_distance > 0.3
+    # The distance curve starts at the start posture's distance (MuJoCo's forward kinematics).
+    m, d = body.model, mujoco.MjData(body.model)
+    d.qpos[:] = episode.reach.start_qpos
+    mujoco.mj_forward(m, d)
+    start = d.site_xpos[body.group("left_arm").end_effector_site]
+    assert episode.distance[0] == pytest.approx(np.linalg.norm(start - episode.reach.target), abs=1e-12)
+    assert len(episode.time) == len(episode.distance) == 501 and episode.time[-1] == pytest.approx(1.0)
+    assert np.isfinite(episode.residual).all() and 0 < episode.activation.mean() < 1
+
+
+def test_target_sphere_stays_put(body, arm):
+    episode, _ = arm
+    ball = body.cannon.balls[-1]
+    adr = body.model.jnt_qposadr[ball.joint]
+    for state in episode.frames:
+        np.testing.assert_allclose(state.qpos[adr:adr + 3], episode.reach.target, atol=1e-6)
+    assert [s.time for s in episode.frames] == pytest.approx([0.0, 0.3, 1.0])
+
+
+def test_any_policy_with_the_teacher_step_signature(body):
+    m = body.model
+    g = body.group("left_arm")
+    calls = []
+
+    def limp(data, target, velocity, acceleration):
+        calls.append(np.asarray(target).copy())
+        data.ctrl[g.actuators] = 0.0
+        mujoco.mj_step(m, data)
+
+    reach = draw_reach(body, "left_arm", np.random.default_rng(SEED))
+    episode = run_reach(body, reach, limp, duration=0.2, settle=0.3)
+    assert len(calls) == 150 and np.isnan(episode.residual).all()
+    # the path is handed to the policy: it starts at the hand, ends at the target
+    np.testing.assert_allclose(calls[0], episode.effector[0], atol=1e-12)
+    np.testing.assert_allclose(calls[-1], reach.target, atol=1e-12)
+    assert episode.activation.max() < 0.02 and episode.final_error > 0.2  # the limp arm does not reach
+
+
+def _project(point, origin, target, size):
+    """Pixel (column, row) of a world point in external_view's camera (perspective, fov on x)."""
+    w, h = size
+    forward = (target - origin) / np.linalg.norm(target - origin)
+    right = np.cross(forward, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    v = point - origin
+    f = (w / 2) / np.tan(np.radians(PICTURE["fov"]) / 2)
+    # Mitsuba's look_at camera: image x grows to the camera's left-handed right (x = up × forward)
+    x, y, z = v @ -right, v @ up, v @ forward
+    return np.array([w / 2 - f * x / z, h / 2 - f * y / z])
+
+
+def _mask(image, channel, ratio):
+    other = [c for c in range(3) if c != channel]
+    return (image[..., channel] > ratio * image[..., other].max(axis=-1)) & (image[..., channel] > 0.02)
+
+
+def test_sequence_shows_the_arm_moving_to_the_target(body, arm):
+    episode, _ = arm
+    size = (200, 150)
+    seq = ReachSequence.render(body, episode, size=size, spp=4, retina_spp=1)
+    assert len(seq.images) == len(seq.onvs) == 3 and seq.images[0].shape == (150, 200, 3)
+    origin, target = seq.camera
+    # the red sphere is where the camera projects the target
+    red = np.argwhere(_mask(seq.images[0], 0, 6.0))
+    assert len(red) > 10
+    np.testing.assert_allclose(red.mean(axis=0)[::-1], _project(episode.reach.target, origin, target, size), atol=4)
+    # the green arm (its muscles) moves in the picture as the projected hand moves
+    hand = [_project(p, origin, target, size) for p in seq.effector]
+    green = [np.argwhere(_mask(im, 1, 1.6)).mean(axis=0)[::-1] for im in seq.images]
+    moved, expected = green[-1] - green[0], hand[-1] - hand[0]
+    assert np.linalg.norm(expected) > 15
+    assert moved @ expected / (np.linalg.norm(moved) * np.linalg.norm(expected)) > 0.7
+    assert np.linalg.norm(moved) > 0.3 * np.linalg.norm(expected)
+    # both eyes look at the target: their foveas see the red sphere
+    for k in range(2):
+        retina = seq.onvs[0].retinas[k]
+        centre = np.argsort(np.linalg.norm(retina.xy, axis=1))[:20]
+        rgb = seq.onvs[0].onv[k].reshape(3, -1)[:, centre].mean(axis=1)
+        assert rgb[0] > 2 * rgb[1:].max()
+    np.testing.assert_allclose(seq.distances(), episode.distance[[0, 150, 500]], atol=1e-9)
+    assert seq._repr_png_()[:4] == b"\x89PNG"
+
+
+def test_error_plots(arm):
+    episode, report = arm
+    fig = plot_final_errors([report, report])
+    assert len(fig.axes) == 2
+    assert sum(p.get_height() for p in fig.axes[0].patches) == len(report.final_error)
+    line = ReachErrors([episode], report, duration=0.6).figure().axes[0].lines[0]
+    np.testing.assert_allclose(line.get_ydata(), 100 * episode.distance)
+    assert episode._repr_png_()[:4] == b"\x89PNG"
+
+
+def test_cli_kick(tmp_path, capsys):
+    png, report = tmp_path / "kick.png", tmp_path / "kick.json"
+    status = main(["body", "reach", "--group", "right_leg", "--png", str(png), "--json", str(report),
+                   "--frames", "0,1", "--size", "64,48", "--view-spp", "1", "--spp", "1", "--seed", "2"])
+    assert status == 0 and png.read_bytes()[:4] == b"\x89PNG"
+    summary = json.loads(report.read_text())
+    assert summary["group"] == "right_leg" and summary["trials"] == 1
+    assert summary["final_error_m"][0] < summary["distance_m"][0]
+    assert "right_leg" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv, word", [
+    (["body", "reach", "--png", "x.png", "--frames", "0,later"], "--frames"),
+    (["body"], "--png"),
+])
+def test_cli_errors_are_one_line(argv, word, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("biolab: error:") and word in err and "\n" not in err
+
+
+def test_bad_input(body):
+    with pytest.raises(BiolabError, match="reaching complex"):
+        draw_reach(body, "neck", np.random.default_rng(0))
+    reach = draw_reach(body, "left_arm", np.random.default_rng(0))
+    with pytest.raises(BiolabError, match="frame time"):
+        run_reach(body, reach, frame_times=(2.0,))
+    with pytest.raises(BiolabError, match="no frames"):
+        ReachSequence.render(body, run_reach(body, reach, duration=0.01, settle=0.01))
