@@ -117,3 +117,8 @@ class ReachErrors:
         from ..viz import figure_png
 
         return figure_png(self.figure())
+
+    def __repr__(self) -> str:
+        s = self.summary()
+        return (f"ReachErrors({len(self.episodes)} episodes; {s['group']}: {s['trials']} trials, final error "
+                f"median {100 * s['final_error_median_m']:.1f} cm, 95th pct {100 * s['final_error_p95_m']:.1f} cm)")

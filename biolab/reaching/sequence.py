@@ -19,7 +19,7 @@ from .episode import ReachEpisode
 #: Defaults of the sequences' pictures, in one place: external view size (pixels) and samples
 #: per pixel, samples per photoreceptor, the camera's azimuth (degrees to the complex's side) and
 #: distance (metres).
-SEQUENCE = dict(size=(360, 270), spp=16, retina_spp=4, azimuth=35.0, distance=2.6)
+SEQUENCE = dict(size=(270, 330), spp=16, retina_spp=4, azimuth=35.0, distance=2.0)
 
 
 @dataclass
@@ -117,9 +117,9 @@ class ReachSequence:
 
         k = len(self.images)
         with_retinas = self.onvs[0] is not None
-        fig = Figure(figsize=(3.4 * k, 4.6 if with_retinas else 2.9), facecolor="black")
+        fig = Figure(figsize=(2.9 * k, 5.6 if with_retinas else 3.9), facecolor="black")
         FigureCanvasAgg(fig)
-        grid = fig.add_gridspec(2 if with_retinas else 1, 2 * k, height_ratios=[1.5, 1] if with_retinas else None,
+        grid = fig.add_gridspec(2 if with_retinas else 1, 2 * k, height_ratios=[2.2, 1] if with_retinas else None,
                                 hspace=0.25, wspace=0.08)
         # One white for all frames, so brightness changes between frames are real.
         white = np.percentile(np.concatenate([im.max(axis=2).ravel() for im in self.images]), 99.0)
