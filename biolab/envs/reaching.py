@@ -100,11 +100,12 @@ class ReachingEnv(gymnasium.Env):
         self.neck = self.body.group("neck").actuators
         self.tone = self.body.neck_tone()
         self.metadata = {**self.metadata, "render_fps": 1.0 / (self.frame_skip * m.opt.timestep)}
-        self.scene = None
+        self.scene = self.renderer = None
         if self.onv or render_mode:
             from ..bridge import BodyScene
 
             self.scene = BodyScene(m, self.body.data, self.body.geom_parts)
+            self.renderer = self.scene.renderer(self.body.eyes(), spp=self.spp)
         g = self.complex
         dofs = m.jnt_dofadr[g.joints]
         self._qadr, self._dofs = m.jnt_qposadr[g.joints], dofs
@@ -114,7 +115,7 @@ class ReachingEnv(gymnasium.Env):
         obs = {"joints": free(j), "velocities": free(j), "activations": spaces.Box(0.0, 1.0, (n,), np.float32),
                "muscle_lengths": free(n), "muscle_velocities": free(n)}
         if self.onv:
-            features = 3 * self.body.eyes()[0].retina.n
+            features = self.renderer.retinas[0].n * (3 if self.renderer.mode == "rgb" else 1)
             obs["onv_left"] = obs["onv_right"] = spaces.Box(0.0, np.inf, (features,), np.float32)
         if self.discrepancy:
             obs["discrepancy"] = free(3)
@@ -181,15 +182,19 @@ class ReachingEnv(gymnasium.Env):
         from ..viz import response_image
 
         onv = self._onv if self._onv is not None else self._render_onv()
-        maps = [response_image(onv.onv[k], onv.retinas[k], size=RENDER_SIZE) for k in range(2)]
+        retinas = [self.renderer.retinas[i] for i in self.renderer.retina_index]
+        maps = [response_image(o, retina, size=RENDER_SIZE) for o, retina in zip(onv, retinas)]
         return (np.concatenate(maps, axis=1) * 255 + 0.5).astype(np.uint8)
 
     def _effector(self) -> np.ndarray:
         return self.body.data.site_xpos[self.complex.end_effector_site]
 
-    def _render_onv(self):
+    def _render_onv(self) -> np.ndarray:
+        """(2, F) ONVs of the eyes' current poses (the renderer's fast path: no chief rays)."""
+        self.scene.sync()
+        poses = np.stack([e.to_world() for e in self.body.eyes()])
         # The render seed comes from the episode's generator: the same reset seed, the same ONVs.
-        return self.scene.render(self.body.eyes(), spp=self.spp, seed=int(self.np_random.integers(0, 2**32)))
+        return self.renderer.render_array(poses, seed=int(self.np_random.integers(0, 2**32)))
 
     def _observe(self) -> dict:
         m, d = self.body.model, self.body.data
@@ -199,7 +204,7 @@ class ReachingEnv(gymnasium.Env):
         self._onv = None
         if self.onv:
             self._onv = self._render_onv()
-            obs["onv_left"], obs["onv_right"] = self._onv.onv[0], self._onv.onv[1]
+            obs["onv_left"], obs["onv_right"] = self._onv[0], self._onv[1]
         if self.discrepancy:
             obs["discrepancy"] = self._effector() - self.reach.target
         return {k: np.asarray(v, dtype=np.float32).copy() for k, v in obs.items()}
