@@ -134,8 +134,9 @@ def test_error_plots(arm):
     fig = plot_final_errors([report, report])
     assert len(fig.axes) == 2
     assert sum(p.get_height() for p in fig.axes[0].patches) == len(report.final_error)
-    line = ReachErrors([episode], report, duration=0.6).figure().axes[0].lines[0]
-    np.testing.assert_allclose(line.get_ydata(), 100 * episode.distance)
+    curve, end = ReachErrors([episode], report).figure().axes[0].lines[:2]
+    np.testing.assert_allclose(curve.get_ydata(), 100 * episode.distance)
+    assert list(end.get_xdata()) == [0.6, 0.6]  # the path's end, marked
     assert episode._repr_png_()[:4] == b"\x89PNG"
 
 

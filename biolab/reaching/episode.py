@@ -200,6 +200,8 @@ class ReachEpisode:
         (T+1,) mean activation of the complex's muscles.
     residual:
         (T,) the teacher's relative torque residual per step (NaN for a policy that reports none).
+    duration:
+        The minimum-jerk path's duration, seconds.
     frames:
         :class:`State` at the requested frame times.
     """
@@ -210,6 +212,7 @@ class ReachEpisode:
     distance: np.ndarray
     activation: np.ndarray
     residual: np.ndarray
+    duration: float
     frames: list[State] = field(default_factory=list)
 
     @property
@@ -305,7 +308,7 @@ def _run(body, reach: Reach, factory: Callable, duration: float, settle: float, 
     effector = np.array(effector)
     return ReachEpisode(reach, np.arange(steps + 1) * dt, effector,
                         np.linalg.norm(effector - reach.target, axis=1), np.array(activation),
-                        np.array(residual), [frames[i] for i in sorted(frames)])
+                        np.array(residual), duration, [frames[i] for i in sorted(frames)])
 
 
 def reach_episodes(body, group: str, n: int = 4, seed: int = 0, policy_factory: Callable | None = None,

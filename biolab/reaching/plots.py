@@ -21,7 +21,7 @@ def _figure(width: float, height: float, columns: int = 1):
     return fig, [fig.add_subplot(1, columns, k + 1) for k in range(columns)]
 
 
-def plot_distances(episodes: Sequence[ReachEpisode], ax=None, duration: float | None = None):
+def plot_distances(episodes: Sequence[ReachEpisode], ax=None):
     """Effector-to-target distance (cm) against time, one line per episode.
 
     Parameters
@@ -30,8 +30,8 @@ def plot_distances(episodes: Sequence[ReachEpisode], ax=None, duration: float | 
         :class:`~biolab.reaching.ReachEpisode` objects (any complexes; the legend names them).
     ax:
         Axes to draw on; default a new figure.
-    duration:
-        The path's duration, marked by a dotted line (default: none marked).
+
+    The paths' duration is marked by a dotted line when all episodes share it.
 
     Returns
     -------
@@ -47,8 +47,9 @@ def plot_distances(episodes: Sequence[ReachEpisode], ax=None, duration: float | 
         first = all(o.group != e.group for o in episodes[:k])
         ax.plot(e.time, 100 * e.distance, color=colours[e.group], lw=1.2, alpha=0.8,
                 label=e.group.replace("_", " ") if first else None)
-    if duration is not None:
-        ax.axvline(duration, color="0.5", ls=":", lw=1, label="end of the path")
+    durations = {e.duration for e in episodes}
+    if len(durations) == 1:
+        ax.axvline(durations.pop(), color="0.5", ls=":", lw=1, label="end of the path")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("effector to target (cm)")
     ax.set_ylim(bottom=0)
@@ -84,8 +85,11 @@ def plot_final_errors(reports: ReachReport | Sequence[ReachReport], bins: int = 
 def _histogram(ax, report: ReachReport, bins: int) -> None:
     err = 100 * np.asarray(report.final_error)
     edges = np.geomspace(max(err.min(), 1e-2) / 1.2, max(err.max(), 1e-2) * 1.2, bins + 1)
+    from matplotlib.ticker import MaxNLocator
+
     ax.hist(err, bins=edges, color="0.35")
     ax.set_xscale("log")
+    ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     median = float(np.median(err))
     ax.axvline(median, color="tab:red", lw=1.2, label=f"median {median:.1f} cm")
     ax.set_xlabel("final error (cm)")
@@ -100,12 +104,11 @@ class ReachErrors:
 
     episodes: list
     report: ReachReport
-    duration: float | None = None
 
     def figure(self):
         """Distance against time (left) beside the final-error histogram (right)."""
         fig, (left, right) = _figure(10.0, 3.4, 2)
-        plot_distances(self.episodes, ax=left, duration=self.duration)
+        plot_distances(self.episodes, ax=left)
         _histogram(right, self.report, 12)
         fig.tight_layout()
         return fig
