@@ -14,7 +14,7 @@ from biolab.reaching import run_reach, show_target
 
 
 @pytest.fixture(scope="module")
-def env():
+def env(rgb_module):
     e = gymnasium.make("biolab/Reaching-v0", render_mode="rgb_array")
     yield e.unwrapped
     e.close()

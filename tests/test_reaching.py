@@ -102,7 +102,7 @@ def _mask(image, channel, ratio):
     return (image[..., channel] > ratio * image[..., other].max(axis=-1)) & (image[..., channel] > 0.02)
 
 
-def test_sequence_shows_the_arm_moving_to_the_target(body, arm):
+def test_sequence_shows_the_arm_moving_to_the_target(body, arm, rgb):
     episode, _ = arm
     size = (200, 150)
     seq = ReachSequence.render(body, episode, size=size, spp=4, retina_spp=1)
@@ -123,8 +123,8 @@ def test_sequence_shows_the_arm_moving_to_the_target(body, arm):
     for k in range(2):
         retina = seq.onvs[0].retinas[k]
         centre = np.argsort(np.linalg.norm(retina.xy, axis=1))[:20]
-        rgb = seq.onvs[0].onv[k].reshape(3, -1)[:, centre].mean(axis=1)
-        assert rgb[0] > 2 * rgb[1:].max()
+        colour = seq.onvs[0].onv[k].reshape(3, -1)[:, centre].mean(axis=1)
+        assert colour[0] > 2 * colour[1:].max()
     np.testing.assert_allclose(seq.distances(), episode.distance[[0, 150, 500]], atol=1e-9)
     assert seq._repr_png_()[:4] == b"\x89PNG"
 
