@@ -25,7 +25,12 @@ SPANS = {"left_arm": (0.3, 0.7), "right_arm": (0.3, 0.7), "left_leg": (0.0, 1.0)
 
 @dataclass
 class ReachReport:
-    """Outcome of :func:`reach_trials`: one entry per trial (distances in m)."""
+    """Outcome of :func:`reach_trials` (or of a motor-DNN evaluation): one entry per trial.
+
+    Distances in m, times in s. ``residual_*`` are the teacher's (empty for a policy without a
+    static optimisation); ``arrival`` is the time after the start from which the error stays
+    below ``bar`` (``inf`` when it never does), filled when a bar is given.
+    """
 
     group: str
     distance: list[float] = field(default_factory=list)
@@ -33,17 +38,50 @@ class ReachReport:
     residual_median: list[float] = field(default_factory=list)
     residual_p95: list[float] = field(default_factory=list)
     effort: list[float] = field(default_factory=list)
+    arrival: list[float] = field(default_factory=list)
+    bar: float | None = None
 
     def summary(self) -> dict:
-        """Medians and 95th percentiles over trials."""
-        f = lambda xs, q: float(np.percentile(xs, q))  # noqa: E731
-        return {"group": self.group, "trials": len(self.final_error),
-                "distance_median_m": f(self.distance, 50),
-                "final_error_median_m": f(self.final_error, 50),
-                "final_error_p95_m": f(self.final_error, 95),
-                "relative_residual_median": f(self.residual_median, 50),
-                "relative_residual_p95": f(self.residual_p95, 95),
-                "effort_mean_activation": float(np.mean(self.effort))}
+        """Medians and 95th percentiles over trials (None for what was not recorded)."""
+        def f(xs, q):
+            if not len(xs):
+                return None
+            # Arrival times may be inf (never arrived): interpolating inf with inf gives nan.
+            return float(np.percentile(xs, q, method="nearest" if np.isinf(xs).any() else "linear"))
+
+        out = {"group": self.group, "trials": len(self.final_error),
+               "distance_median_m": f(self.distance, 50),
+               "final_error_median_m": f(self.final_error, 50),
+               "final_error_p95_m": f(self.final_error, 95),
+               "relative_residual_median": f(self.residual_median, 50),
+               "relative_residual_p95": f(self.residual_p95, 95),
+               "effort_mean_activation": float(np.mean(self.effort))}
+        if self.bar is not None:
+            out.update(bar_m=self.bar, within_bar=float(np.mean(np.asarray(self.final_error) <= self.bar)),
+                       arrival_median_s=f(self.arrival, 50))
+        return out
+
+
+def start_reach(body, group: str, rng: np.random.Generator, tone: np.ndarray | None = None) -> np.ndarray:
+    """Put ``body`` at rest in a random start posture of ``group`` and return a random target.
+
+    The target is the end effector's position in another random posture of the group
+    (:func:`~biolab.control.sample_posture` within :data:`SPANS`, joint couplings satisfied,
+    clear of contacts), so it is reachable; the neck's activations and controls are set to its
+    tone (``tone``, default :meth:`~biolab.body.Body.neck_tone`), which holds the head upright.
+    """
+    m, d = body.model, body.data
+    g = body.group(group)
+    body.reset()
+    sample_posture(m, d, g.joints, rng, span=SPANS[group])
+    target = d.site_xpos[g.end_effector_site].copy()
+    body.reset()
+    sample_posture(m, d, g.joints, rng, span=SPANS[group])
+    neck = body.group("neck").actuators
+    tone = body.neck_tone() if tone is None else tone
+    d.act[m.actuator_actadr[neck]] = tone
+    d.ctrl[neck] = tone
+    return target
 
 
 def reach_trials(body, group: str, n: int = 10, seed: int = 0, duration: float = REACH_DURATION_S,
@@ -68,17 +106,11 @@ def reach_trials(body, group: str, n: int = 10, seed: int = 0, duration: float =
     m, d = body.model, body.data
     g = body.group(group)
     rng = np.random.default_rng(seed)
-    span = SPANS[group]
     tone, neck = body.neck_tone(), body.group("neck").actuators
     report = ReachReport(group)
     steps = int(round(settle / m.opt.timestep))
     for _ in tqdm(range(n), desc=f"reach {group}", disable=not progress):
-        body.reset()
-        sample_posture(m, d, g.joints, rng, span=span)
-        target = d.site_xpos[g.end_effector_site].copy()
-        body.reset()
-        sample_posture(m, d, g.joints, rng, span=span)
-        d.act[m.actuator_actadr[neck]] = tone
+        target = start_reach(body, group, rng, tone)
         teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
                           rest=d.qpos[m.jnt_qposadr[g.joints]].copy())
         start = d.site_xpos[g.end_effector_site].copy()

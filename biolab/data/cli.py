@@ -1,4 +1,4 @@
-"""``biolab synth foveation``: the command line of :mod:`biolab.data`."""
+"""``biolab synth foveation`` and ``biolab synth motor``: the command line of :mod:`biolab.data`."""
 
 from __future__ import annotations
 
@@ -25,8 +25,28 @@ def cmd_synth_foveation(args) -> None:
           f"chunk {group.attrs['chunk']}")
 
 
+def cmd_synth_motor(args) -> None:
+    import sys
+
+    from .motor import LAYOUT, MotorSynthConfig, synthesize_motor
+    from .store import open_dataset
+
+    cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, noise=args.noise,
+                           push_share=args.push_share)
+    try:
+        synthesize_motor(args.output, args.n, cfg)
+    except KeyboardInterrupt:
+        print(f"biolab: {open_dataset(args.output, layout=LAYOUT).attrs['n']} trials complete in {args.output}; "
+              "run the same command to resume", file=sys.stderr)
+        raise
+    group = open_dataset(args.output, layout=LAYOUT)
+    f = group.attrs["features"]
+    print(f"{args.output}: {group.attrs['n']} {args.complex} trials of {f['steps']} steps; voluntary inputs "
+          f"{f['voluntary']}, reflex inputs {f['reflex']}, {f['muscles']} muscles; chunk {group.attrs['chunk']}")
+
+
 def add_commands(sub) -> None:
-    """Add ``synth foveation`` to the ``biolab`` parser."""
+    """Add ``synth foveation`` and ``synth motor`` to the ``biolab`` parser."""
     from .foveation import DEFAULT_CHUNK
     from .synthesis import DEFAULT_BATCH, DEFAULT_LAYOUT, DEFAULT_SCENE, DEFAULT_SPP
 
@@ -48,3 +68,18 @@ def add_commands(sub) -> None:
                    help="shard chunks over Ray: alone, start Ray on this machine; or a cluster address")
     p.add_argument("--workers", type=int, help="Ray render workers (default: the cluster's CPUs)")
     p.set_defaults(func=cmd_synth_foveation)
+
+    from .motor import COMPLEXES, DEFAULT_CHUNK as MOTOR_CHUNK, DEFAULTS as MOTOR
+
+    p = synth.add_parser("motor", help="teacher reaches of one limb: DNN inputs and the teacher's activation changes")
+    p.add_argument("--complex", required=True, metavar="LIMB",
+                   help=f"{', '.join(COMPLEXES)} (no neck: the teacher cannot turn the head with muscles yet)")
+    p.add_argument("--n", type=int, required=True, help="trials in total, 500 samples each (a rerun resumes or extends)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
+    p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")
+    p.add_argument("--chunk", type=int, default=MOTOR_CHUNK, help=f"trials per chunk (default {MOTOR_CHUNK})")
+    p.add_argument("--noise", type=float, default=MOTOR["noise"],
+                   help=f"largest spread of the noise added to executed activations (default {MOTOR['noise']})")
+    p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
+                   help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
+    p.set_defaults(func=cmd_synth_motor)

@@ -1,4 +1,8 @@
-"""The foveation dataset on disk: a zarr v3 group, chunked along pairs, resumable.
+"""Datasets on disk: zarr v3 groups, chunked along their first axis, resumable.
+
+Every kind of dataset has a :class:`Layout` (its format name, arrays and the attrs a resumed run
+must match); the functions here write any of them. :data:`FOVEATION` is the vision DNNs' set,
+``biolab.data.motor.LAYOUT`` the motor DNNs'.
 
 Format ``biolab.foveation/1`` (the contract read by :mod:`biolab.train`)
 -----------------------------------------------------------------------
@@ -10,7 +14,7 @@ Format ``biolab.foveation/1`` (the contract read by :mod:`biolab.train`)
 ``gaze``          (n, 2, 2) float32 per-eye initial gaze (θ, φ), degrees.
 ``eccentricity``  (n, 2) float32 per-eye initial angle between gaze and target, degrees.
 
-Every array is chunked by ``attrs["chunk"]`` pairs. Only rows below ``attrs["n"]`` are valid:
+Every array is chunked by ``attrs["chunk"]`` rows (pairs here). Only rows below ``attrs["n"]`` are valid:
 a chunk's arrays are written first, ``n`` is raised after (zarr 3 writes every file, the group's
 ``zarr.json`` included, to a temporary name and renames it), so a run killed at any instant
 leaves ``n`` at the last complete chunk.
@@ -20,7 +24,9 @@ from __future__ import annotations
 
 import hashlib
 import subprocess
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -42,6 +48,39 @@ ARRAYS = {
 #: attrs that must match for a run to resume (or extend) an existing dataset.
 IDENTITY = ("format", "features", "chunk", "batch", "layout", "layout_params", "seeds", "scene",
             "scene_sha256", "variant", "spp", "ranges")
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What one kind of dataset holds.
+
+    Attributes
+    ----------
+    format:
+        The ``attrs["format"]`` name (``kind/version``).
+    arrays:
+        name → (trailing shape as a function of ``attrs["features"]``, dtype).
+    identity:
+        attrs that must match for a run to resume (or extend) an existing dataset.
+    compressed:
+        The large array compressed with Blosc-lz4 (the others use zarr's default codec).
+    make:
+        The command that makes one (for error messages).
+    """
+
+    format: str
+    arrays: dict[str, tuple[Callable, str]]
+    identity: tuple[str, ...]
+    compressed: str | None = None
+    make: str = "biolab synth"
+
+    @property
+    def first(self) -> str:
+        """The array whose length counts the rows."""
+        return next(iter(self.arrays))
+
+
+FOVEATION = Layout(FORMAT, ARRAYS, IDENTITY, compressed="onv", make="biolab synth foveation --n N -o")
 
 
 def code_version() -> str:
@@ -79,13 +118,13 @@ def _compressor():
     return BloscCodec(cname="lz4", clevel=5, shuffle=BloscShuffle.noshuffle)
 
 
-def open_dataset(path, mode: str = "r"):
-    """Open a foveation dataset's zarr group, checking its format.
+def open_dataset(path, mode: str = "r", layout: Layout = FOVEATION):
+    """Open a dataset's zarr group, checking its format.
 
     Raises
     ------
     BiolabError
-        If ``path`` is not a ``biolab.foveation/1`` dataset.
+        If ``path`` is not a dataset of ``layout`` (default ``biolab.foveation/1``).
     """
     import zarr
 
@@ -93,32 +132,32 @@ def open_dataset(path, mode: str = "r"):
         group = zarr.open_group(str(path), mode=mode)
     except Exception as exc:  # zarr raises several types for a missing or foreign folder
         raise BiolabError(f"{path} is not a zarr dataset ({type(exc).__name__}); make one with "
-                          f"'biolab synth foveation --n N -o {path}'") from None
-    if group.attrs.get("format") != FORMAT:
-        raise BiolabError(f"{path} is not a {FORMAT} dataset (format {group.attrs.get('format')!r})")
+                          f"'{layout.make} {path}'") from None
+    if group.attrs.get("format") != layout.format:
+        raise BiolabError(f"{path} is not a {layout.format} dataset (format {group.attrs.get('format')!r})")
     return group
 
 
-def create_or_resume(path, n: int, attrs: dict):
-    """The group at ``path`` ready to hold ``n`` pairs; returns (group, pairs already complete).
+def create_or_resume(path, n: int, attrs: dict, layout: Layout = FOVEATION):
+    """The group at ``path`` ready to hold ``n`` rows; returns (group, rows already complete).
 
-    A new folder gets the arrays and ``attrs`` with ``n = 0``. An existing dataset must have
-    been made with the same identity (:data:`IDENTITY`); its arrays grow to ``n`` rows if
-    needed. Anything else at ``path`` is refused, never overwritten.
+    A new folder gets the arrays of ``layout`` and ``attrs`` with ``n = 0``. An existing
+    dataset must have been made with the same identity (``layout.identity``); its arrays grow
+    to ``n`` rows if needed. Anything else at ``path`` is refused, never overwritten.
     """
     import zarr
 
     path = Path(path)
     if path.exists() and any(path.iterdir()):
-        group = open_dataset(path, mode="r+")
+        group = open_dataset(path, mode="r+", layout=layout)
         theirs = dict(group.attrs)
-        diff = [k for k in IDENTITY if _canon(theirs.get(k)) != _canon(attrs.get(k))]
+        diff = [k for k in layout.identity if _canon(theirs.get(k)) != _canon(attrs.get(k))]
         if diff:
             k = diff[0]
             raise BiolabError(f"{path} holds a dataset made with {k}={theirs.get(k)!r}, not {attrs.get(k)!r}; "
                               f"run with the same options to resume, or choose another -o")
-        if group["onv"].shape[0] < n:
-            for name in ARRAYS:
+        if group[layout.first].shape[0] < n:
+            for name in layout.arrays:
                 arr = group[name]
                 arr.resize((n, *arr.shape[1:]))
         return group, int(theirs["n"])
@@ -126,18 +165,18 @@ def create_or_resume(path, n: int, attrs: dict):
         raise BiolabError(f"{path} is a file; give a new or empty folder for the dataset")
     group = zarr.open_group(str(path), mode="w-")
     chunk, f = attrs["chunk"], attrs["features"]
-    for name, (shape, dtype) in ARRAYS.items():
+    for name, (shape, dtype) in layout.arrays.items():
         tail = shape(f)
         group.create_array(name, shape=(n, *tail), chunks=(chunk, *tail), dtype=dtype,
-                           compressors=_compressor() if name == "onv" else "auto", fill_value=0)
+                           compressors=_compressor() if name == layout.compressed else "auto", fill_value=0)
     group.attrs.update({**attrs, "n": 0})
     return group, 0
 
 
 def write_chunk(group, k: int, rows: dict) -> None:
-    """Write chunk ``k``'s rows of every array (chunk-aligned, so whole chunk files)."""
+    """Write chunk ``k``'s rows of every array in ``rows`` (chunk-aligned, so whole chunk files)."""
     start = k * int(group.attrs["chunk"])
-    for name in ARRAYS:
+    for name in rows:
         data = rows[name]
         group[name][start:start + len(data)] = data
 
@@ -184,7 +223,7 @@ class ChunkWriter:
                     write_chunk(self.group, k, rows)
                     commit(self.group, n)
                     if self.on_done:
-                        self.on_done(k, len(rows["onv"]))
+                        self.on_done(k, len(next(iter(rows.values()))))
             except BaseException as exc:  # re-raised in the caller's thread
                 self.error = exc
             finally:

@@ -1,4 +1,4 @@
-"""``biolab eval foveation``: the command line of :mod:`biolab.eval`."""
+"""``biolab eval foveation`` and ``biolab eval motor``: the command line of :mod:`biolab.eval`."""
 
 from __future__ import annotations
 
@@ -24,8 +24,48 @@ def cmd_eval_foveation(args) -> None:
     print(f"wrote {args.output}/foveation_eval.json, .md and .png")
 
 
+def _motor_models(paths) -> tuple:
+    """The voluntary and (optional) reflex models among model files and ``train motor`` run folders."""
+    from pathlib import Path
+
+    from ..errors import BiolabError
+    from ..train import load_model
+
+    files = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            files += [f for f in (p / "voluntary" / "model.pt", p / "reflex" / "model.pt") if f.is_file()]
+            if not (p / "voluntary" / "model.pt").is_file():
+                raise BiolabError(f"{p} holds no voluntary/model.pt; give a `biolab train motor` run folder or model files")
+        else:
+            files.append(p)
+    models = {}
+    for f in files:
+        model = load_model(f)
+        part = model.meta.get("eye")
+        if part not in ("voluntary", "reflex"):
+            raise BiolabError(f"{f} is not a motor DNN (it was trained for {part!r})")
+        if part in models:
+            raise BiolabError(f"two {part} models given; give one voluntary and at most one reflex model")
+        models[part] = model
+    if "voluntary" not in models:
+        raise BiolabError("no voluntary model given; the reflex DNN only adjusts the voluntary one")
+    return models["voluntary"], models.get("reflex")
+
+
+def cmd_eval_motor(args) -> None:
+    from .motor import evaluate_motor, markdown, save
+
+    voluntary, reflex = _motor_models(args.model)
+    result = evaluate_motor(voluntary, reflex, complex=args.complex, n=args.n, seed=args.seed,
+                            teacher=not args.no_teacher)
+    save(result, args.output)
+    print(markdown(result))
+    print(f"wrote {args.output}/motor_eval.json and .md")
+
+
 def add_commands(sub) -> None:
-    """Add ``eval foveation`` to the ``biolab`` parser."""
+    """Add ``eval foveation`` and ``eval motor`` to the ``biolab`` parser."""
     from .foveation import DEFAULT_N, DEFAULT_SACCADES, DEFAULT_SEED
 
     ev = sub.add_parser("eval", help="evaluate trained networks").add_subparsers(dest="task", required=True)
@@ -41,3 +81,15 @@ def add_commands(sub) -> None:
                    help="diagnostic: targets from the training ranges (white, training sizes), new seeds")
     p.add_argument("-o", "--output", default="out/eval_foveation", help="output folder")
     p.set_defaults(func=cmd_eval_foveation)
+
+    from .motor import BARS, DEFAULT_N as MOTOR_N, DEFAULT_SEED as MOTOR_SEED
+
+    p = ev.add_parser("motor", help="closed-loop reaches to unseen targets, motor DNNs vs the teacher")
+    p.add_argument("model", metavar="MODEL", nargs="+",
+                   help="a `biolab train motor` run folder, or its voluntary (and reflex) model.pt files")
+    p.add_argument("--complex", choices=tuple(BARS), help="the limb (default: the models')")
+    p.add_argument("--n", type=int, default=MOTOR_N, help=f"targets (default {MOTOR_N})")
+    p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")
+    p.add_argument("--no-teacher", action="store_true", help="skip the teacher on the same targets")
+    p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")
+    p.set_defaults(func=cmd_eval_motor)

@@ -1,4 +1,4 @@
-"""Deep networks of the lab: the paper's fully connected vision DNNs (and, later, motor DNNs).
+"""Deep networks of the lab: the paper's fully connected vision DNNs and motor DNNs.
 
 >>> from biolab.nets import foveation_dnn
 >>> net = foveation_dnn()                    # 10,800 → 1000-500-250-100-50-25 → 2, ReLU, He normal
@@ -6,10 +6,11 @@
 11458227
 """
 
+from .motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN, reflex_dnn, voluntary_dnn
 from .scaled import ScaledNet
 from .stacked import VisionStack
 from .vision import (ACTIVATIONS, INITIALISERS, PAPER_HIDDEN, VisionDNN, foveation_dnn,
                      limb_vision_dnn)
 
-__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "ScaledNet", "VisionDNN", "VisionStack", "foveation_dnn",
-           "limb_vision_dnn"]
+__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "REFLEX_HIDDEN", "ScaledNet", "VOLUNTARY_HIDDEN", "VisionDNN",
+           "VisionStack", "foveation_dnn", "limb_vision_dnn", "reflex_dnn", "voluntary_dnn"]

@@ -41,8 +41,8 @@ class ScaledNet(nn.Module):
     def standardize(self, onv: torch.Tensor) -> torch.Tensor:
         """Raw ONVs ``(B, F)`` → the network's standardised inputs."""
         if onv.shape[-1] != self.in_mean.shape[0]:
-            raise BiolabError(f"ONV has {onv.shape[-1]} values but the model expects "
-                              f"{self.in_mean.shape[0]} (the retina it was trained on)")
+            raise BiolabError(f"input has {onv.shape[-1]} values but the model expects "
+                              f"{self.in_mean.shape[0]} (the retina or complex it was trained on)")
         return (onv - self.in_mean) / self.in_scale
 
     def forward(self, onv: torch.Tensor) -> torch.Tensor:

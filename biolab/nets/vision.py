@@ -134,7 +134,7 @@ class VisionDNN(nn.Module):
     def forward(self, onv: torch.Tensor) -> torch.Tensor:
         """Map a batch of ONVs ``(B, in_features)`` to outputs ``(B, out_features)``."""
         if onv.shape[-1] != self.config["in_features"]:
-            raise BiolabError(f"ONV has {onv.shape[-1]} values but the network expects "
+            raise BiolabError(f"input has {onv.shape[-1]} values but the network expects "
                               f"{self.config['in_features']}; build it with "
                               f"in_features={onv.shape[-1]}")
         return self.layers(onv)

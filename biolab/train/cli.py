@@ -1,17 +1,33 @@
-"""``biolab train foveation`` and ``biolab experiments`` (the paper's Section 7)."""
+"""``biolab train foveation``, ``biolab train motor`` and ``biolab experiments`` (the paper's Section 7)."""
 
 from __future__ import annotations
 
 from .config import DEFAULTS, SCALE_NAMES, SWEEP_NAMES
 
 
-def cmd_train(args) -> None:
+def _net(args) -> dict | None:
     from ..cli import params
-    from .trainer import fit
 
     net = params(args.net)
     if "hidden" in net:
         net["hidden"] = [int(h) for h in str(net["hidden"]).split("-")]
+    return net or None
+
+
+def cmd_train_motor(args) -> None:
+    from .motor import fit_motor
+
+    paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, net=_net(args), epochs=args.epochs,
+                      batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
+                      patience=args.patience, device=args.device, resume=args.resume)
+    for part, path in paths.items():
+        print(f"{part}: {path}")
+
+
+def cmd_train(args) -> None:
+    from .trainer import fit
+
+    net = _net(args) or {}
     path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
                batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
                patience=args.patience, device=args.device, resume=args.resume, procs=args.procs)
@@ -42,6 +58,23 @@ def add_commands(sub) -> None:
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the run in OUT from its last epoch")
     t.set_defaults(func=cmd_train)
+
+    t = tasks.add_parser("motor", help="train a limb's voluntary DNN, then its reflex DNN on the residual")
+    t.add_argument("data", metavar="DATA", help="dataset folder written by `biolab synth motor`")
+    t.add_argument("-o", "--output", required=True, metavar="OUT",
+                   help="run folder: OUT/voluntary and OUT/reflex, each with model.pt (best), log.csv, …")
+    t.add_argument("--epochs", type=int, default=DEFAULTS["epochs"], help="most epochs per network")
+    t.add_argument("--batch", type=int, default=DEFAULTS["batch"], help="batch size")
+    t.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
+    t.add_argument("--lr-decay", type=float, default=DEFAULTS["lr_decay"], help="inverse-time decay per update")
+    t.add_argument("--patience", type=int, default=DEFAULTS["patience"], help="early-stopping patience (epochs)")
+    t.add_argument("--net", action="append", metavar="KEY=VALUE",
+                   help="network option for both: hidden=300-300-300, activation=relu, init=he_normal")
+    t.add_argument("--no-reflex", action="store_true", help="train the voluntary DNN only")
+    t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
+    t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
+    t.add_argument("--resume", action="store_true", help="continue the runs in OUT")
+    t.set_defaults(func=cmd_train_motor)
 
     e = sub.add_parser("experiments", help="the paper's Section 7 sweeps: figures and a findings table")
     e.add_argument("data", metavar="DATA", help="foveation dataset (`biolab synth foveation`)")

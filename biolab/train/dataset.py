@@ -25,6 +25,7 @@ from typing import Iterator
 import numpy as np
 
 from ..errors import BiolabError, check_range
+from ..nets import PAPER_HIDDEN
 
 FORMAT = "biolab.foveation/1"
 EYES = ("left", "right")
@@ -53,7 +54,45 @@ def create(path, n: int, features: int, chunk: int, attrs: dict):
     return group, onv, label
 
 
-class FoveationData:
+class ChunkedData:
+    """The chunk grid and the chunk-aware split shared by every training dataset.
+
+    Subclasses set ``path``, ``attrs``, ``n`` (complete rows: pairs, or trials), ``chunk``,
+    ``num_features``, ``num_outputs``, ``samples_per_row`` (training samples a row gives),
+    ``units``, ``outputs``, ``default_hidden`` and ``title``, and implement ``read_chunk``.
+    """
+
+    samples_per_row = 1
+    units = "deg"
+    outputs = ("dtheta", "dphi")
+    num_outputs = 2
+
+    @property
+    def num_chunks(self) -> int:
+        return -(-self.n // self.chunk)
+
+    def bounds(self, i: int) -> tuple[int, int]:
+        """Rows ``[start, stop)`` of chunk ``i`` that are valid."""
+        return i * self.chunk, min((i + 1) * self.chunk, self.n)
+
+    def split(self, seed: int, val_fraction: float = VAL_FRACTION) -> "Split":
+        """The chunk-aware train/validation split (see the module docstring)."""
+        check_range("split", "val_fraction", val_fraction, 0.0, 0.5)
+        train, val = [], []
+        for i in range(self.num_chunks):
+            start, stop = self.bounds(i)
+            k = int(round(val_fraction * stop)) - int(round(val_fraction * start))
+            perm = np.random.default_rng([int(seed), i]).permutation(stop - start)
+            val.append(np.sort(perm[:k]))
+            train.append(np.sort(perm[k:]))
+        split = Split(train=train, val=val)
+        if split.num_train < 1 or (val_fraction > 0 and split.num_val < 1):
+            raise BiolabError(f"{self.path}: {self.n} rows are too few for a {val_fraction:.0%} "
+                              "validation split; synthesise more")
+        return split
+
+
+class FoveationData(ChunkedData):
     """An opened foveation dataset: one eye's ONVs and labels, read by chunk.
 
     Parameters
@@ -97,13 +136,11 @@ class FoveationData:
             raise BiolabError(f"{self.path}: attrs n={self.n} must be in [2, {self._onv.shape[0]}] "
                               "(at least two complete pairs)")
 
-    @property
-    def num_chunks(self) -> int:
-        return -(-self.n // self.chunk)
+    default_hidden = PAPER_HIDDEN
 
-    def bounds(self, i: int) -> tuple[int, int]:
-        """Rows ``[start, stop)`` of chunk ``i`` that are valid."""
-        return i * self.chunk, min((i + 1) * self.chunk, self.n)
+    @property
+    def title(self) -> str:
+        return f"{self.eye} eye"
 
     def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """ONVs ``(m, F)`` float32 and labels ``(m, 2)`` float32 of chunk ``i``.
@@ -121,22 +158,6 @@ class FoveationData:
         if rows is not None:
             onv, label = onv[rows], label[rows]
         return onv.astype(np.float32), label
-
-    def split(self, seed: int, val_fraction: float = VAL_FRACTION) -> "Split":
-        """The chunk-aware train/validation split (see the module docstring)."""
-        check_range("split", "val_fraction", val_fraction, 0.0, 0.5)
-        train, val = [], []
-        for i in range(self.num_chunks):
-            start, stop = self.bounds(i)
-            k = int(round(val_fraction * stop)) - int(round(val_fraction * start))
-            perm = np.random.default_rng([int(seed), i]).permutation(stop - start)
-            val.append(np.sort(perm[:k]))
-            train.append(np.sort(perm[k:]))
-        split = Split(train=train, val=val)
-        if split.num_train < 1 or (val_fraction > 0 and split.num_val < 1):
-            raise BiolabError(f"{self.path}: {self.n} pairs are too few for a {val_fraction:.0%} "
-                              "validation split; synthesise more")
-        return split
 
     def __repr__(self) -> str:
         return (f"FoveationData({str(self.path)!r}, eye={self.eye!r}: {self.n:,} pairs, "
@@ -183,7 +204,7 @@ class ChunkStream:
         How many decoded chunks to shuffle together; the memory bound.
     """
 
-    def __init__(self, data: FoveationData, rows: list[np.ndarray], batch: int, seed: int = 0,
+    def __init__(self, data: ChunkedData, rows: list[np.ndarray], batch: int, seed: int = 0,
                  shuffle: bool = True, buffer_chunks: int = 4):
         self.data, self.rows = data, rows
         self.batch = check_range("training", "batch", batch, 1, None, integer=True)
@@ -194,7 +215,8 @@ class ChunkStream:
 
     @property
     def num_rows(self) -> int:
-        return int(sum(r.size for r in self.rows))
+        """Samples per epoch."""
+        return int(sum(r.size for r in self.rows)) * self.data.samples_per_row
 
     def __len__(self) -> int:
         return -(-self.num_rows // self.batch)

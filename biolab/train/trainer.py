@@ -1,4 +1,10 @@
-"""``fit``: train a vision DNN on a foveation dataset, resumably, on any device, data-parallel.
+"""``fit``: train a DNN on a foveation or motor dataset, resumably, on any device, data-parallel.
+
+The dataset says what is learnt (:func:`~biolab.train.motor.open_training_data`): a foveation
+set gives one eye's ONVs → (Δθ, Δφ) degrees, a motor set one complex's voluntary or reflex inputs
+→ activation changes (:mod:`biolab.train.motor`); the network is a
+:class:`~biolab.nets.VisionDNN` of the sizes the data and ``net`` give, inside a
+:class:`~biolab.nets.ScaledNet`.
 
 What a run leaves in ``out_dir``:
 
@@ -27,17 +33,18 @@ import numpy as np
 import torch
 
 from ..errors import BiolabError, check_range
-from ..nets import PAPER_HIDDEN, ScaledNet, VisionDNN
+from ..nets import ScaledNet, VisionDNN
 from . import distributed
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import DEFAULTS
-from .dataset import ChunkStream, FoveationData
+from .dataset import ChunkedData, ChunkStream
+from .motor import open_training_data
 from .history import plot_curves, write_log
 from .model_file import save_model
 
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "betas", "eps", "seed",
-                "val_fraction", "min_delta", "buffer_chunks")
+                "val_fraction", "min_delta", "buffer_chunks", "base_model")
 
 
 def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
@@ -46,17 +53,19 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         patience: int = DEFAULTS["patience"], min_delta: float = DEFAULTS["min_delta"],
         val_fraction: float = DEFAULTS["val_fraction"], device: str = "cpu", resume: bool = True,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
-        procs: int = 1, progress: bool = True) -> Path:
-    """Train a vision DNN on ``dataset_dir`` and return the path of the best model file.
+        procs: int = 1, progress: bool = True, base_model=None) -> Path:
+    """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
     ----------
     dataset_dir
-        A ``biolab.foveation/1`` zarr dataset (``biolab synth foveation``).
+        A ``biolab.foveation/1`` zarr dataset (``biolab synth foveation``) or a ``biolab.motor/1``
+        one (``biolab synth motor``).
     out_dir
         Where the checkpoint, best model, log and plot go (see the module docstring).
     eye
-        ``"left"`` or ``"right"``: whose ONVs and labels to learn.
+        Which network of the dataset: for foveation ``"left"`` or ``"right"``, whose ONVs and
+        labels to learn; for motor data ``"voluntary"`` or ``"reflex"``.
     net
         :class:`~biolab.nets.VisionDNN` keywords (``hidden``, ``activation``, ``init``); the input
         and output sizes come from the data; ``seed`` defaults to ``seed``. Default: the paper's.
@@ -78,6 +87,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Local data-parallel processes (DDP over gloo on CPU); under ``torchrun`` leave it at 1.
     progress
         Show tqdm progress bars.
+    base_model
+        Motor reflex only: the voluntary model file whose predictions are subtracted from the
+        labels (:mod:`biolab.train.motor`).
 
     Returns
     -------
@@ -87,8 +99,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     kwargs = dict(dataset_dir=str(dataset_dir), out_dir=str(out_dir), eye=eye, net=net, epochs=epochs,
                   batch=batch, lr=lr, lr_decay=lr_decay, seed=seed, patience=patience,
                   min_delta=min_delta, val_fraction=val_fraction, device=device, resume=resume,
-                  pairs=pairs,
-                  buffer_chunks=buffer_chunks, progress=progress)
+                  pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
+                  base_model=None if base_model is None else str(Path(base_model).resolve()))
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -111,20 +123,20 @@ def _device(name: str) -> torch.device:
     return dev
 
 
-def _open(kw) -> FoveationData:
-    data = FoveationData(kw["dataset_dir"], eye=kw["eye"])
+def _open(kw) -> ChunkedData:
+    data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"])
     if kw["pairs"] is not None:
         data.n = check_range("training", "pairs", kw["pairs"], 2, data.n, integer=True)
     return data
 
 
-def _config(kw, data: FoveationData) -> dict:
+def _config(kw, data: ChunkedData) -> dict:
     for name, lo in (("epochs", 1), ("batch", 1), ("patience", 1), ("buffer_chunks", 1)):
         check_range("training", name, kw[name], lo, None, integer=True)
     check_range("training", "lr", kw["lr"], 0.0, 10.0)
     check_range("training", "lr_decay", kw["lr_decay"], 0.0, None)
     check_range("training", "min_delta", kw["min_delta"], 0.0, 1.0)
-    net = dict(hidden=list(PAPER_HIDDEN), activation="relu", init="he_normal",
+    net = dict(hidden=list(data.default_hidden), activation="relu", init="he_normal",
                seed=int(kw["seed"]))
     unknown = set(kw["net"] or {}) - set(net)
     if unknown:
@@ -133,11 +145,12 @@ def _config(kw, data: FoveationData) -> dict:
     net.update(kw["net"] or {})
     net["hidden"] = [int(h) for h in net["hidden"]]
     return dict(dataset=str(Path(kw["dataset_dir"]).resolve()), n=data.n, eye=kw["eye"], net=net,
-                in_features=data.num_features, epochs=int(kw["epochs"]),
+                in_features=data.num_features, out_features=data.num_outputs, epochs=int(kw["epochs"]),
                 batch=int(kw["batch"]), lr=float(kw["lr"]), lr_decay=float(kw["lr_decay"]),
                 betas=list(DEFAULTS["betas"]), eps=DEFAULTS["eps"], seed=int(kw["seed"]),
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
-                val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]))
+                val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
+                base_model=kw["base_model"])
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
@@ -155,14 +168,14 @@ def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
     return ckpt
 
 
-def _standardization(data: FoveationData, rows) -> dict:
+def _standardization(data: ChunkedData, rows) -> dict:
     """Per-feature mean and spread of the training inputs and targets, in one streamed pass.
 
     Spreads are floored at 1% of the mean input spread: photoreceptors that never see the target
     (spread 0) stay at 0 after standardisation instead of dividing by zero.
     """
     s1 = np.zeros(data.num_features); s2 = np.zeros(data.num_features)
-    t1 = np.zeros(2); t2 = np.zeros(2); count = 0
+    t1 = np.zeros(data.num_outputs); t2 = np.zeros(data.num_outputs); count = 0
     for i, r in enumerate(rows):
         if r.size:
             x, y = data.read_chunk(i, r)
@@ -177,7 +190,7 @@ def _standardization(data: FoveationData, rows) -> dict:
 
 
 def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
-    """Validation MSE in the labels' units (deg²), averaged over samples and both outputs."""
+    """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs."""
     model.eval()
     sq, count = 0.0, 0
     with torch.no_grad():
@@ -192,7 +205,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
-           val_fraction, device, resume, pairs, buffer_chunks, progress) -> None:
+           val_fraction, device, resume, pairs, buffer_chunks, progress, base_model) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -210,7 +223,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     val = ChunkStream(data, split.val, max(cfg["batch"], 1024), shuffle=False,
                       buffer_chunks=cfg["buffer_chunks"])
     stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(data, split.train).items()}
-    dnn = VisionDNN(data.num_features, 2, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
+    dnn = VisionDNN(data.num_features, data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"]).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
@@ -225,9 +238,9 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         history, best, bad, stopped = ckpt["history"], ckpt["best"], ckpt["bad_epochs"], ckpt["stopped"]
         if stopped == "epochs" and cfg["epochs"] > len(history):
             stopped = None
-    cfg["stats_samples"] = split.num_train
-    meta = dict(config=cfg, dataset_attrs=data.attrs, eye=eye, units="deg",
-                outputs=["dtheta", "dphi"], split=dict(train=split.num_train, val=split.num_val))
+    cfg["stats_samples"] = train.num_rows
+    meta = dict(config=cfg, dataset_attrs=data.attrs, eye=eye, units=data.units,
+                outputs=list(data.outputs), split=dict(train=split.num_train, val=split.num_val))
     step = model.net
     if ctx.world > 1:
         from torch.nn.parallel import DistributedDataParallel
@@ -295,14 +308,14 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         ctx.barrier()
     bar.close()
     if ctx.main and len(history) > first:
-        _plot(out, history, eye)
+        _plot(out, history, data.title)
     if ctx.main and progress:
-        tqdm.write(f"{eye}: {len(history)} epochs, best validation MSE {best['val_mse']:.4g} deg² "
+        tqdm.write(f"{eye}: {len(history)} epochs, best validation MSE {best['val_mse']:.4g} {data.units}² "
                    f"(epoch {best['epoch']}), stopped: {stopped}; model {out / 'model.pt'}")
 
 
-def _plot(out: Path, history: list[dict], eye: str) -> None:
+def _plot(out: Path, history: list[dict], title: str) -> None:
     from ..viz import save_png
 
-    save_png(plot_curves({eye: [h["val_mse"] for h in history]}, title=f"validation MSE ({eye} eye)"),
+    save_png(plot_curves({title: [h["val_mse"] for h in history]}, title=f"validation MSE ({title})"),
              out / "val_mse.png", dpi=100)

@@ -1,0 +1,123 @@
+"""Closed-loop reaching with any activation policy: the teacher, or the trained motor DNNs.
+
+:class:`MotorController` runs the teacher's step pattern (``mj_step1`` → controls → ``mj_step2``)
+with a *policy* that returns activation changes ``Δa``:
+
+1. the plan (a :class:`~biolab.control.MinimumJerk` path from the effector's start to the target)
+   gives the reference ``(x_ref, v_ref, a_ref)`` of this step;
+2. the policy gives ``Δa``; the next activation ``a + Δa`` is clipped to what activation dynamics
+   reach in one step (:func:`~biolab.control.activation_bounds`) and to [0, 1];
+3. the controls that reach it are set (:func:`~biolab.control.ctrl_for_activation`).
+
+:class:`TeacherPolicy` is the teacher in this form (its ``Δa`` is its static optimisation's
+activation minus the current one), so the controller with it retraces the teacher exactly;
+:class:`NetworkPolicy` runs the voluntary DNN, plus the reflex DNN once the plan has ended and the
+complex holds the target.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .evaluate import REACH_DURATION_S
+from .features import MotorFeatures
+from .muscles import activation_bounds, ctrl_for_activation
+from .teacher import MinimumJerk, Teacher
+
+
+def motor_teacher(body, group: str) -> Teacher:
+    """The teacher of the motor DNNs: posture law towards the model's reference posture.
+
+    (:func:`~biolab.control.reach_trials` pulls towards each trial's start posture instead; the
+    DNNs cannot see the start posture, so their teacher's must be a fixed one.)
+    """
+    g = body.group(group)
+    return Teacher(body.model, g.actuators, g.joints, g.end_effector_site)
+
+
+class TeacherPolicy:
+    """The teacher as a policy: ``Δa`` = its activations for the next step minus the current ones."""
+
+    def __init__(self, teacher: Teacher):
+        self.teacher = teacher
+        self.last = None     # the last Command (residuals, effort)
+
+    def reset(self) -> None:
+        self.last = None
+
+    def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
+        self.last = self.teacher.command(data, *reference)
+        return self.last.solution.activation - data.act[controller.features.actadr]
+
+
+class NetworkPolicy:
+    """The trained voluntary DNN, plus the reflex DNN while holding (module docstring).
+
+    The voluntary DNN gives the next activations, the reflex an adjustment to add
+    (:mod:`biolab.control.features`); ``Δa`` is their sum minus the current activations.
+
+    Parameters
+    ----------
+    voluntary, reflex
+        Loaded models (:func:`biolab.train.load_model`) taking raw inputs; ``reflex`` optional.
+    """
+
+    def __init__(self, voluntary, reflex=None):
+        import torch
+
+        self.voluntary, self.reflex, self._torch = voluntary, reflex, torch
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
+        torch, f = self._torch, controller.features
+        with torch.no_grad():
+            x = torch.from_numpy(f.voluntary(data, reference).astype(np.float32))[None]
+            a = self.voluntary(x)[0].double().numpy()
+            if self.reflex is not None and controller.held is not None:
+                r = torch.from_numpy(f.reflex(data, controller.held).astype(np.float32))[None]
+                a = a + self.reflex(r)[0].double().numpy()
+        return a - data.act[f.actadr]
+
+
+class MotorController:
+    """Drives one complex to a target with a policy, one MuJoCo step at a time.
+
+    Parameters
+    ----------
+    model
+        The MuJoCo model.
+    features
+        The complex (:class:`~biolab.control.features.MotorFeatures`).
+    policy
+        ``policy(controller, data, reference) → Δa`` (:class:`TeacherPolicy`, :class:`NetworkPolicy`).
+    duration
+        Seconds of the minimum-jerk plan.
+    """
+
+    def __init__(self, model: mujoco.MjModel, features: MotorFeatures, policy, duration: float = REACH_DURATION_S):
+        self.model, self.features, self.policy, self.duration = model, features, policy, float(duration)
+        self.path, self.start_time, self.held = None, 0.0, None
+
+    def reset(self, data: mujoco.MjData, target) -> None:
+        """Plan a reach from the effector's current position to ``target`` (m, world frame)."""
+        mujoco.mj_forward(self.model, data)
+        self.path = MinimumJerk(data.site_xpos[self.features.site].copy(), target, self.duration)
+        self.start_time, self.held = data.time, None
+        self.policy.reset()
+
+    def step(self, data: mujoco.MjData) -> np.ndarray:
+        """One control step; returns the activations commanded for the next step."""
+        m, f = self.model, self.features
+        mujoco.mj_step1(m, data)
+        t = data.time - self.start_time
+        if self.held is None and t >= self.duration - 1e-9:
+            self.held = f.lengths(data)
+        delta = self.policy(self, data, self.path.at(t))
+        lower, upper = activation_bounds(m, data, f.actuators)
+        target = np.clip(data.act[f.actadr] + delta, np.maximum(lower, 0.0), np.minimum(np.maximum(upper, lower), 1.0))
+        data.ctrl[f.actuators] = ctrl_for_activation(m, data, f.actuators, target)
+        mujoco.mj_step2(m, data)
+        return target

@@ -1,0 +1,267 @@
+"""``biolab synth motor``: the motor DNNs' training set, teacher rollouts chunk by chunk, resumable.
+
+One *trial* is a reach of one complex, simulated with gravity and muscle dynamics
+(:class:`~biolab.control.MotorController`'s step pattern): a random reachable start and target
+(:func:`~biolab.control.start_reach`), the teacher (:func:`~biolab.control.motor_teacher`)
+following a minimum-jerk plan of ``duration`` seconds and then holding, for ``settle`` seconds in
+all. Every control step is a sample:
+
+- inputs: the voluntary DNN's and the reflex DNN's (:mod:`biolab.control.features`);
+- label: the teacher's activation change ``Δa`` for that state (its static optimisation's
+  activations minus the current ones).
+
+So that the samples cover states around the teacher's path and not only on it (a network that
+imitates it drifts off the path and must know the way back), the executed activations are the
+teacher's plus temporally correlated noise (an Ornstein-Uhlenbeck process, time constant
+:data:`NOISE_TAU_S`, spread drawn per trial in ``[0, noise]``), while the labels stay the
+teacher's own clean response (DART, Laskey et al. 2017). In a share ``push_share`` of the trials
+a force pulse on the effector's body during the hold (random direction, magnitude in
+``push_n`` newtons, :data:`PUSH_S` long) makes the muscles stretch: those are the reflex DNN's
+informative samples.
+
+Format ``biolab.motor/1`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
+--------------------------------------------------------------------------------------------
+``voluntary``  (n, S, Fv) float32 voluntary inputs per step (S = settle / timestep steps)
+``reflex``     (n, S, Fr) float32 reflex inputs per step (zero before the hold)
+``delta``      (n, S, M)  float32 the teacher's Δa per step
+``target``     (n, 3)     target, world frame (m)
+``start``      (n, 3)     effector position at the start (m)
+``final_error`` (n,)      teacher's distance to the target at the end (m)
+``noise``      (n,)       the trial's noise spread (activation)
+``push``       (n, 3)     the pulse's force (N), zero when none
+``push_time``  (n,)       its start, seconds after the reach's start
+
+attrs: ``complex``, ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
+"hold_step": H}``; the hold starts at step H), the rollout settings, ``seeds`` and
+``feature_definition``. Chunk ``k``'s trials come from ``numpy.random.default_rng([seed, k])``
+alone, so a resumed run equals an uninterrupted one byte for byte.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BiolabError, check_range
+from . import store
+
+#: Complexes the teacher can drive with muscles. The neck is not among them: the teacher's
+#: orientation task does not turn the head with the 72 neck muscles (residual 40-90%, see the
+#: README's teacher section), so it could only teach a head that does not turn.
+COMPLEXES = ("left_arm", "right_arm", "left_leg", "right_leg")
+DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
+NOISE_TAU_S = 0.05
+PUSH_S = 0.04
+#: Defaults of the rollouts; pulse magnitudes per limb (a leg is heavier than an arm).
+DEFAULTS = dict(noise=0.02, push_share=0.5)
+PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
+
+LAYOUT = store.Layout(
+    format="biolab.motor/1",
+    arrays={
+        "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
+        "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
+        "delta": (lambda f: (f["steps"], f["muscles"]), "float32"),
+        "target": (lambda f: (3,), "float32"),
+        "start": (lambda f: (3,), "float32"),
+        "final_error": (lambda f: (), "float32"),
+        "noise": (lambda f: (), "float32"),
+        "push": (lambda f: (3,), "float32"),
+        "push_time": (lambda f: (), "float32"),
+    },
+    identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
+              "noise", "push_share", "push_n", "body"),
+    make="biolab synth motor --complex left_arm --n N -o",
+)
+
+
+def check_complex(name: str) -> str:
+    if name == "neck":
+        raise BiolabError("the neck has no motor DNN data: the teacher cannot turn the head with the neck "
+                          "muscles yet (README, teacher section); choose " + ", ".join(COMPLEXES))
+    if name not in COMPLEXES:
+        raise BiolabError(f"complex {name!r} is not one of {', '.join(COMPLEXES)}")
+    return name
+
+
+@dataclass(frozen=True)
+class MotorSynthConfig:
+    """Everything a motor dataset's content depends on (stored in its attrs).
+
+    Attributes
+    ----------
+    complex:
+        ``left_arm``, ``right_arm``, ``left_leg`` or ``right_leg``.
+    seed:
+        Data seed: the trials of chunk k come from ``(seed, k)``.
+    chunk:
+        Trials per chunk.
+    duration, settle:
+        Seconds of the minimum-jerk plan, and of the whole trial.
+    noise:
+        Largest noise spread added to the executed activations (0: pure teacher rollouts).
+    push_share:
+        Share of trials with a force pulse on the effector during the hold.
+    """
+
+    complex: str = "left_arm"
+    seed: int = 0
+    chunk: int = DEFAULT_CHUNK
+    duration: float | None = None
+    settle: float | None = None
+    noise: float = DEFAULTS["noise"]
+    push_share: float = DEFAULTS["push_share"]
+
+    def __post_init__(self):
+        from ..control.evaluate import REACH_DURATION_S, SETTLE_S
+
+        check_complex(self.complex)
+        check_range("synth motor", "seed", self.seed, 0, 2**63 - 1, integer=True)
+        check_range("synth motor", "chunk", self.chunk, 1, 1 << 16, integer=True)
+        check_range("synth motor", "noise", self.noise, 0.0, 0.5)
+        check_range("synth motor", "push_share", self.push_share, 0.0, 1.0)
+        object.__setattr__(self, "duration", float(REACH_DURATION_S if self.duration is None else self.duration))
+        object.__setattr__(self, "settle", float(SETTLE_S if self.settle is None else self.settle))
+        check_range("synth motor", "duration", self.duration, 0.05, 10.0)
+        check_range("synth motor", "settle", self.settle, self.duration, 60.0)
+
+    def attrs(self, body) -> dict:
+        from ..control import MotorFeatures
+        from ..control.features import __doc__ as definition
+
+        f = MotorFeatures.of(body, self.complex)
+        dt = float(body.model.opt.timestep)
+        steps = int(round(self.settle / dt))
+        return {"format": LAYOUT.format, "complex": self.complex, "chunk": self.chunk,
+                "features": {"voluntary": f.voluntary_size, "reflex": f.reflex_size, "muscles": f.muscles,
+                             "steps": steps, "hold_step": int(np.ceil(self.duration / dt - 1e-9))},
+                "seeds": {"data": self.seed}, "duration_s": self.duration, "settle_s": self.settle,
+                "timestep": dt, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
+                "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
+                "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
+                "muscles": body.group(self.complex).muscle_names(body.model),
+                "label_definition": "delta = teacher's activation for the next step minus the current activation",
+                "feature_definition": definition, "code_version": store.code_version()}
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+class _Demonstrator:
+    """The teacher as a policy that records each step and executes a noisy, pushed version."""
+
+    def __init__(self, teacher, steps: int, sigma: float, push, push_time: float, rng, dt: float):
+        self.teacher, self.sigma, self.push, self.push_time, self.rng, self.dt = teacher, sigma, push, push_time, rng, dt
+        self.phi = np.exp(-dt / NOISE_TAU_S)
+        self.k, self.steps = 0, steps
+        self.body_id = teacher.model.site_bodyid[teacher.site]
+
+    def reset(self) -> None:
+        n = len(self.teacher.actuators)
+        self.noise = self.sigma * self.rng.standard_normal(n)
+        self.rows = None
+
+    def __call__(self, controller, data, reference) -> np.ndarray:
+        f, k = controller.features, self.k
+        if self.rows is None:
+            self.rows = {"voluntary": np.empty((self.steps, f.voluntary_size), np.float32),
+                         "reflex": np.empty((self.steps, f.reflex_size), np.float32),
+                         "delta": np.empty((self.steps, f.muscles), np.float32)}
+        cmd = self.teacher.command(data, *reference)
+        delta = cmd.solution.activation - data.act[f.actadr]
+        self.rows["voluntary"][k] = f.voluntary(data, reference)
+        self.rows["reflex"][k] = f.reflex(data, controller.held)
+        self.rows["delta"][k] = delta
+        t = data.time - controller.start_time
+        data.xfrc_applied[self.body_id, :3] = self.push if self.push_time <= t < self.push_time + PUSH_S else 0.0
+        self.noise = self.phi * self.noise + self.sigma * np.sqrt(1 - self.phi ** 2) * self.rng.standard_normal(len(delta))
+        self.k += 1
+        return delta + self.noise
+
+
+def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None) -> dict:
+    """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default)."""
+    from ..control import MotorController, MotorFeatures, motor_teacher, start_reach
+
+    rng = np.random.default_rng([cfg.seed, k])
+    m, d = body.model, body.data
+    features = MotorFeatures.of(body, cfg.complex)
+    teacher = motor_teacher(body, cfg.complex)
+    tone = body.neck_tone()
+    dt = float(m.opt.timestep)
+    steps = int(round(cfg.settle / dt))
+    lo, hi = PUSH_N[cfg.complex]
+    out = {name: [] for name in LAYOUT.arrays}
+    for _ in range(cfg.chunk if rows is None else rows):
+        target = start_reach(body, cfg.complex, rng, tone)
+        sigma = rng.uniform(0.0, cfg.noise)
+        pushed = rng.uniform() < cfg.push_share
+        direction = rng.standard_normal(3)
+        force = direction / np.linalg.norm(direction) * rng.uniform(lo, hi) * pushed
+        push_time = rng.uniform(cfg.duration, max(cfg.duration, cfg.settle - 0.15)) if pushed else np.inf
+        demo = _Demonstrator(teacher, steps, sigma, force, push_time, rng, dt)
+        controller = MotorController(m, features, demo, cfg.duration)
+        controller.reset(d, target)
+        start = d.site_xpos[features.site].copy()
+        for _ in range(steps):
+            controller.step(d)
+        d.xfrc_applied[:] = 0.0
+        for name, value in demo.rows.items():
+            out[name].append(value)
+        out["target"].append(target)
+        out["start"].append(start)
+        out["final_error"].append(np.linalg.norm(target - d.site_xpos[features.site]))
+        out["noise"].append(sigma)
+        out["push"].append(force)
+        out["push_time"].append(push_time if pushed else 0.0)
+        if on_trial:
+            on_trial()
+    return {name: np.asarray(v, dtype=np.float32) for name, v in out.items()}
+
+
+def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), progress: bool = True,
+                     body=None) -> Path:
+    """Make (or resume, or extend) the motor dataset of ``n`` trials at ``out``.
+
+    Parameters
+    ----------
+    out:
+        The dataset folder (new, empty, or an earlier run's with the same ``cfg``).
+    n:
+        Trials wanted in total (each gives ``settle / timestep`` samples).
+    cfg:
+        The synthesis configuration.
+    progress:
+        Show a tqdm bar (trials, rate, ETA).
+    body:
+        A :func:`~biolab.body.build_body` body to reuse (default: a new one).
+
+    Returns
+    -------
+    Path
+        ``out``; ``attrs["n"] >= n`` on return.
+    """
+    from tqdm.auto import tqdm
+
+    from ..body import build_body
+
+    n = check_range("synth motor", "n", n, 1, 10**8, integer=True)
+    body = body or build_body()
+    group, done = store.create_or_resume(out, n, cfg.attrs(body), LAYOUT)
+    if done >= n:
+        return Path(out)
+    first = done // cfg.chunk        # a partial last chunk of an earlier, smaller run is redone
+    bar = tqdm(total=n, initial=first * cfg.chunk, unit="trial", desc=f"synth motor {cfg.complex}",
+               disable=not progress, smoothing=0.1)
+    writer = store.ChunkWriter(group)
+    try:
+        for k in range(first, -(-n // cfg.chunk)):
+            rows = min(cfg.chunk, n - k * cfg.chunk)
+            writer.put(k, make_chunk(cfg, body, k, rows, on_trial=lambda: bar.update(1)), k * cfg.chunk + rows)
+    finally:
+        # On an interrupt the chunk in flight still completes (and is committed) before exiting.
+        writer.close()
+        bar.close()
+    return Path(out)

@@ -1,0 +1,166 @@
+"""Closed-loop evaluation of a complex's motor DNNs against their teacher, on unseen targets.
+
+Each trial draws a start posture and a reachable target (:func:`~biolab.control.start_reach`)
+from a stream no training set uses (``default_rng([EVAL_STREAM, seed])``; training chunks come
+from ``default_rng([seed, k])``), then runs, from the same initial state, the DNN controller
+(:class:`~biolab.control.NetworkPolicy` in a :class:`~biolab.control.MotorController`) and the
+teacher (:class:`~biolab.control.TeacherPolicy`, the same step pattern), each for ``settle``
+seconds in gravity with muscle dynamics. Reported per policy (a
+:class:`~biolab.control.ReachReport`): the distance to the target ``settle`` seconds after the
+start (median, 95th percentile), the share within the issue's bar, the arrival time (from which
+the error stays below the bar) and the effort (mean activation of the complex's muscles).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import BiolabError, check_range
+
+#: The issue's bars on the median final error (m): the hand 2 cm, the foot 3 cm.
+BARS = {"left_arm": 0.02, "right_arm": 0.02, "left_leg": 0.03, "right_leg": 0.03}
+#: First entropy word of the evaluation's target stream (training uses ``[seed, chunk]``).
+EVAL_STREAM = 7919
+DEFAULT_N = 20
+DEFAULT_SEED = 0
+
+
+def _run(body, controller, target, steps: int, bar: float, report, teacher_policy=None) -> None:
+    m, d = body.model, body.data
+    f = controller.features
+    controller.reset(d, target)
+    start = d.site_xpos[f.site].copy()
+    errors, effort, residuals = np.empty(steps), np.empty(steps), []
+    for k in range(steps):
+        controller.step(d)
+        errors[k] = np.linalg.norm(target - d.site_xpos[f.site])
+        effort[k] = d.act[f.actadr].mean()
+        if teacher_policy is not None:
+            residuals.append(teacher_policy.last.solution.relative_residual)
+    above = np.flatnonzero(errors > bar)
+    arrival = 0.0 if not above.size else (np.inf if above[-1] == steps - 1 else (above[-1] + 1) * m.opt.timestep)
+    report.distance.append(float(np.linalg.norm(target - start)))
+    report.final_error.append(float(errors[-1]))
+    report.effort.append(float(effort.mean()))
+    report.arrival.append(float(arrival))
+    if residuals:
+        report.residual_median.append(float(np.median(residuals)))
+        report.residual_p95.append(float(np.percentile(residuals, 95)))
+
+
+def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
+                   seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
+                   progress: bool = True) -> dict:
+    """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
+
+    Parameters
+    ----------
+    voluntary, reflex
+        Loaded models (:func:`biolab.train.load_model`) of one complex; ``reflex`` optional.
+    complex
+        The complex; default the one the models were trained on (it must match).
+    n, seed
+        Trials and the seed of the evaluation's target stream.
+    teacher
+        Also run the teacher on the same starts and targets.
+    body
+        A :func:`~biolab.body.build_body` body to reuse.
+    settle
+        Seconds per trial (default the training set's).
+
+    Returns
+    -------
+    dict
+        ``{"complex", "n", "seed", "bar_m", "network": summary, "teacher": summary,
+        "trials": per-trial lists}`` (summaries of :class:`~biolab.control.ReachReport`).
+    """
+    import mujoco
+    import torch
+    from tqdm.auto import tqdm
+
+    from ..body import build_body
+    from ..control import (MotorController, MotorFeatures, NetworkPolicy, ReachReport, TeacherPolicy,
+                           motor_teacher, start_reach)
+
+    attrs = voluntary.meta.get("dataset_attrs", {})
+    trained = attrs.get("complex")
+    if trained is None or voluntary.meta.get("eye") != "voluntary":
+        raise BiolabError("the first model is not a voluntary motor DNN; give the model.pt of "
+                          "`biolab train motor` OUT/voluntary (or the run folder OUT)")
+    if reflex is not None and (reflex.meta.get("eye") != "reflex"
+                               or reflex.meta.get("dataset_attrs", {}).get("complex") != trained):
+        raise BiolabError(f"the reflex model is not the {trained} reflex DNN trained with this voluntary one")
+    complex = complex or trained
+    if complex != trained:
+        raise BiolabError(f"the models drive the {trained}, not the {complex}; pass --complex {trained}")
+    n = check_range("eval motor", "n", n, 1, 100_000, integer=True)
+    body = body or build_body()
+    m, d = body.model, body.data
+    features = MotorFeatures.of(body, complex)
+    if features.voluntary_size != voluntary.in_mean.shape[0]:
+        raise BiolabError(f"the model expects {voluntary.in_mean.shape[0]} inputs; this body's {complex} gives "
+                          f"{features.voluntary_size} (another body configuration?)")
+    duration = float(attrs.get("duration_s"))
+    settle = float(attrs.get("settle_s") if settle is None else settle)
+    steps = int(round(settle / m.opt.timestep))
+    bar = BARS[complex]
+    net = MotorController(m, features, NetworkPolicy(voluntary, reflex), duration)
+    tpol = TeacherPolicy(motor_teacher(body, complex))
+    tctl = MotorController(m, features, tpol, duration)
+    reports = {"network": ReachReport(complex, bar=bar)}
+    if teacher:
+        reports["teacher"] = ReachReport(complex, bar=bar)
+    rng = np.random.default_rng([EVAL_STREAM, int(seed)])
+    tone = body.neck_tone()
+    state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
+    targets = []
+    threads = torch.get_num_threads()
+    # One sample per step: a single thread is fastest; more only contend (10x slower on 2 cores).
+    torch.set_num_threads(1)
+    try:
+        for _ in tqdm(range(n), desc=f"eval motor {complex}", unit="trial", disable=not progress):
+            target = start_reach(body, complex, rng, tone)
+            targets.append(target.tolist())
+            mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+            _run(body, net, target, steps, bar, reports["network"])
+            if teacher:
+                mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+                mujoco.mj_forward(m, d)
+                _run(body, tctl, target, steps, bar, reports["teacher"], tpol)
+    finally:
+        torch.set_num_threads(threads)
+    return {"complex": complex, "n": n, "seed": int(seed), "bar_m": bar, "settle_s": settle,
+            "reflex": reflex is not None, **{k: r.summary() for k, r in reports.items()},
+            "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
+                                                 "arrival": r.arrival} for k, r in reports.items()}}}
+
+
+def markdown(result: dict) -> str:
+    """The evaluation as a Markdown table, the policies side by side."""
+    cols = [k for k in ("network", "teacher") if k in result]
+    cm = lambda v: "–" if v is None else f"{100 * v:.1f} cm"  # noqa: E731
+    rows = [("final error, median", lambda s: cm(s["final_error_median_m"])),
+            ("final error, 95th pct", lambda s: cm(s["final_error_p95_m"])),
+            (f"within {100 * result['bar_m']:.0f} cm", lambda s: f"{100 * s['within_bar']:.0f}%"),
+            ("arrival (stays within bar), median", lambda s: "never" if not np.isfinite(s["arrival_median_s"])
+             else f"{s['arrival_median_s']:.2f} s"),
+            ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
+            ("reach distance, median", lambda s: cm(s["distance_median_m"]))]
+    name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN", "teacher": "teacher"}
+    lines = [f"{result['complex']}: {result['n']} unseen targets (seed {result['seed']}), error "
+             f"{result['settle_s']:.1f} s after the start", "",
+             "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
+    return "\n".join(lines)
+
+
+def save(result: dict, out_dir) -> Path:
+    """Write ``motor_eval.json`` and ``motor_eval.md`` into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "motor_eval.json").write_text(json.dumps(result, indent=1, default=float))
+    (out / "motor_eval.md").write_text(markdown(result) + "\n")
+    return out

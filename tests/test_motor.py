@@ -1,0 +1,194 @@
+"""The motor DNNs: teacher data (resume, determinism), network sizes, training, closed loop.
+
+Trials here are short (a 0.1 s plan, 0.16 s in all) so the whole file runs in well under a
+minute; the real settings are the README's.
+"""
+
+import mujoco
+import numpy as np
+import pytest
+import zarr
+
+from biolab import BiolabError
+from biolab.cli import main
+from biolab.control import (MotorController, MotorFeatures, MinimumJerk, NetworkPolicy, TeacherPolicy,
+                            motor_teacher, start_reach)
+from biolab.data.motor import LAYOUT, MotorSynthConfig, synthesize_motor
+from biolab.nets import reflex_dnn, voluntary_dnn
+from biolab.train import MotorData, fit, fit_motor, load_model, read_log
+
+CFG = MotorSynthConfig(complex="left_arm", seed=3, chunk=1, duration=0.1, settle=0.16, noise=0.02, push_share=1.0)
+
+
+@pytest.fixture(scope="module")
+def body():
+    from biolab.body import build_body
+
+    return build_body()
+
+
+@pytest.fixture(scope="module")
+def dataset(body, tmp_path_factory):
+    path = tmp_path_factory.mktemp("motor") / "data"
+    synthesize_motor(path, 3, CFG, progress=False, body=body)
+    return path
+
+
+def _arrays(path):
+    g = zarr.open_group(str(path), mode="r")
+    return {k: g[k][:g.attrs["n"]] for k in LAYOUT.arrays}
+
+
+def test_features_sizes(body):
+    arm, leg = MotorFeatures.of(body, "left_arm"), MotorFeatures.of(body, "right_leg")
+    assert (arm.muscles, len(arm.joints), arm.voluntary_size, arm.reflex_size) == (63, 38, 148, 126)
+    assert (leg.muscles, len(leg.joints), leg.voluntary_size, leg.reflex_size) == (40, 14, 77, 80)
+    # MuJoCo's optimal fibre length: the muscle's force-length curve peaks there (FL(1) = 1).
+    m = body.model
+    i = arm.actuators[0]
+    lr, prm = m.actuator_lengthrange[i], m.actuator_gainprm[i]
+    L0 = arm.optimal_length[0]
+    length_at_peak = lr[0] - prm[0] * L0 + L0     # MuJoCo: L = range0 + (len - lengthrange0) / L0
+    gain = mujoco.mju_muscleGain(length_at_peak, 0.0, lr, m.actuator_acc0[i], prm[:9])
+    gains = [mujoco.mju_muscleGain(length_at_peak + dl, 0.0, lr, m.actuator_acc0[i], prm[:9]) for dl in (-0.05 * L0, 0.05 * L0)]
+    assert abs(gain) > max(abs(g) for g in gains)
+
+
+def test_network_sizes():
+    v, r = voluntary_dnn(148, 63), reflex_dnn(63)
+    assert v.config["hidden"] == (300,) * 6 and r.config["hidden"] == (100,) * 4
+    assert v.num_parameters == (148 * 300 + 300) + 5 * (300 * 300 + 300) + (300 * 63 + 63) == 515_163
+    assert r.num_parameters == (126 * 100 + 100) + 3 * (100 * 100 + 100) + (100 * 63 + 63) == 49_363
+    import torch
+
+    assert v(torch.zeros(5, 148)).shape == (5, 63) and r(torch.zeros(5, 126)).shape == (5, 63)
+
+
+def test_dataset_contents(dataset):
+    a = _arrays(dataset)
+    attrs = dict(zarr.open_group(str(dataset)).attrs)
+    f = attrs["features"]
+    assert attrs["format"] == "biolab.motor/1" and attrs["n"] == 3
+    assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126) and a["delta"].shape == (3, 80, 63)
+    assert f["hold_step"] == 50
+    # The discrepancy at step 0 is zero (the plan starts at the effector) and the activations column
+    # is the current activation; reflex inputs are zero before the hold, and stretch during it.
+    np.testing.assert_allclose(a["voluntary"][:, 0, :3], 0, atol=1e-6)
+    assert np.all(a["reflex"][:, :50] == 0) and np.abs(a["reflex"][:, 51:]).max() > 0
+    act = a["voluntary"][:, :, -63:]
+    assert act.min() >= 0 and act.max() <= 1
+    # The label is the teacher's clean change; the executed one had noise on top, so the next
+    # step's activation differs from act + label, but not by more than the noise allows.
+    gap = act[:, 1:] - (act[:, :-1] + a["delta"][:, :-1])
+    assert 0 < np.abs(gap).mean() < 0.05
+    assert np.all(np.linalg.norm(a["push"], axis=1) >= 5.0)       # push_share = 1
+
+
+def test_resume_and_extend_equal_one_run(body, dataset, tmp_path):
+    part = tmp_path / "part"
+    synthesize_motor(part, 1, CFG, progress=False, body=body)
+    assert zarr.open_group(str(part)).attrs["n"] == 1
+    synthesize_motor(part, 3, CFG, progress=False, body=body)      # resumes at chunk 1
+    a, b = _arrays(dataset), _arrays(part)
+    for k in LAYOUT.arrays:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    with pytest.raises(BiolabError, match="noise"):
+        synthesize_motor(part, 3, MotorSynthConfig(**{**CFG.to_dict(), "noise": 0.05}), progress=False, body=body)
+
+
+def test_neck_refused_with_reason(capsys, tmp_path):
+    assert main(["synth", "motor", "--complex", "neck", "--n", "1", "-o", str(tmp_path / "x")]) == 2
+    assert "cannot turn the head" in capsys.readouterr().err
+
+
+def test_controller_with_teacher_retraces_teacher(body):
+    m, d = body.model, body.data
+    rng = np.random.default_rng(11)
+    target = start_reach(body, "left_arm", rng)
+    state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
+    mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    features = MotorFeatures.of(body, "left_arm")
+    teacher = motor_teacher(body, "left_arm")
+    path = MinimumJerk(d.site_xpos[features.site].copy(), target, 0.1)
+    ref = []
+    for k in range(60):
+        teacher.step(d, *path.at(k * m.opt.timestep))
+        ref.append(d.qpos.copy())
+    mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+    ctl = MotorController(m, features, TeacherPolicy(motor_teacher(body, "left_arm")), 0.1)
+    ctl.reset(d, target)
+    got = []
+    for _ in range(60):
+        ctl.step(d)
+        got.append(d.qpos.copy())
+    np.testing.assert_allclose(np.array(got), np.array(ref), atol=1e-9)
+    assert np.abs(np.array(ref)[-1] - np.array(ref)[0]).max() > 1e-3      # it did move
+
+
+def test_training_loss_drops_and_reflex_learns_residual(dataset, tmp_path):
+    paths = fit_motor(dataset, tmp_path / "run", epochs=6, batch=32, val_fraction=0.34, progress=False,
+                      net={"hidden": [64, 64]})
+    log = read_log(tmp_path / "run" / "voluntary" / "log.csv")
+    assert log[-1]["train_loss"] < 0.7 * log[0]["train_loss"]
+    vol, ref = load_model(paths["voluntary"]), load_model(paths["reflex"])
+    assert vol.meta["eye"] == "voluntary" and ref.meta["eye"] == "reflex"
+    assert ref.meta["config"]["base_model"] == str(paths["voluntary"].resolve())
+    # The reflex's labels are the teacher's Δa minus the voluntary DNN's, over the hold only.
+    plain, residual = MotorData(dataset, "reflex"), MotorData(dataset, "reflex", base_model=vol)
+    (x, y), (_, r) = plain.read_chunk(0), residual.read_chunk(0)
+    assert x.shape == (30, 126) and y.shape == r.shape == (30, 63)
+    import torch
+
+    g = zarr.open_group(str(dataset))
+    v = g["voluntary"][0, 50:]
+    np.testing.assert_allclose(y, g["delta"][0, 50:] + v[:, -63:], atol=1e-7)      # the next activation
+    np.testing.assert_allclose(y - r, vol(torch.from_numpy(v)).detach().numpy(), atol=1e-6)
+    with pytest.raises(BiolabError, match="base model only applies"):
+        MotorData(dataset, "voluntary", base_model=vol)
+
+
+def test_imitation_beats_zero_activation(body, dataset, tmp_path):
+    """A voluntary DNN fitted to the teacher's first trial, replayed on that trial's start and target,
+    stays nearer the teacher's end point than a limb whose activations go to zero."""
+    m, d = body.model, body.data
+    path = fit(dataset, tmp_path / "v", eye="voluntary", net={"hidden": [128, 128]}, epochs=60, batch=40,
+               val_fraction=0.34, patience=60, lr=3e-3, progress=False)
+    model = load_model(path)
+    features = MotorFeatures.of(body, "left_arm")
+    steps = 80
+
+    def replay(policy):
+        target = start_reach(body, "left_arm", np.random.default_rng([CFG.seed, 0]))   # trial 0's draw
+        ctl = MotorController(m, features, policy, CFG.duration)
+        ctl.reset(d, target)
+        for _ in range(steps):
+            ctl.step(d)
+        return target, d.site_xpos[features.site].copy()
+
+    class Zero:
+        def reset(self):
+            pass
+
+        def __call__(self, controller, data, reference):
+            return -data.act[controller.features.actadr]
+
+    target, net_end = replay(NetworkPolicy(model))
+    _, zero_end = replay(Zero())
+    _, teacher_end = replay(TeacherPolicy(motor_teacher(body, "left_arm")))
+    net_err, zero_err = np.linalg.norm(net_end - teacher_end), np.linalg.norm(zero_end - teacher_end)
+    assert zero_err > 0.01                       # gravity alone takes the limb elsewhere
+    assert net_err < 0.5 * zero_err, (net_err, zero_err)
+
+
+def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
+    fit_motor(dataset, tmp_path / "run", epochs=1, batch=64, val_fraction=0.34, progress=False, net={"hidden": [16]})
+    assert main(["eval", "motor", str(tmp_path / "run"), "--n", "1", "-o", str(tmp_path / "ev")]) == 0
+    out = capsys.readouterr().out
+    assert "| final error, median |" in out and "voluntary + reflex DNNs" in out and "teacher" in out
+    import json
+
+    res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
+    assert res["network"]["trials"] == res["teacher"]["trials"] == 1
+    assert res["teacher"]["relative_residual_median"] is not None and res["network"]["relative_residual_median"] is None
+    assert main(["eval", "motor", str(tmp_path / "run" / "reflex" / "model.pt"), "--n", "1"]) == 2
+    assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2
