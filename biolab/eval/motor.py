@@ -28,14 +28,20 @@ DEFAULT_N = 20
 DEFAULT_SEED = 0
 
 
-def _run(body, controller, target, steps: int, bar: float, report, teacher_policy=None) -> None:
+def _run(body, controller, target, steps: int, bar: float, report, teacher_policy=None) -> float:
+    """One trial into ``report``; returns the seconds its control steps took."""
+    import time
+
     m, d = body.model, body.data
     f = controller.features
     controller.reset(d, target)
     start = d.site_xpos[f.site].copy()
     errors, effort, residuals = np.empty(steps), np.empty(steps), []
+    seconds = 0.0
     for k in range(steps):
+        t0 = time.perf_counter()
         controller.step(d)
+        seconds += time.perf_counter() - t0
         errors[k] = np.linalg.norm(target - d.site_xpos[f.site])
         effort[k] = d.act[f.actadr].mean()
         if teacher_policy is not None:
@@ -49,6 +55,7 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
     if residuals:
         report.residual_median.append(float(np.median(residuals)))
         report.residual_p95.append(float(np.percentile(residuals, 95)))
+    return seconds
 
 
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
@@ -116,7 +123,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     rng = np.random.default_rng([EVAL_STREAM, int(seed)])
     tone = body.neck_tone()
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
-    targets = []
+    targets, seconds = [], {k: 0.0 for k in reports}
     threads = torch.get_num_threads()
     # One sample per step: a single thread is fastest; more only contend (10x slower on 2 cores).
     torch.set_num_threads(1)
@@ -125,15 +132,16 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
             target = start_reach(body, complex, rng, tone)
             targets.append(target.tolist())
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-            _run(body, net, target, steps, bar, reports["network"])
+            seconds["network"] += _run(body, net, target, steps, bar, reports["network"])
             if teacher:
                 mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
                 mujoco.mj_forward(m, d)
-                _run(body, tctl, target, steps, bar, reports["teacher"], tpol)
+                seconds["teacher"] += _run(body, tctl, target, steps, bar, reports["teacher"], tpol)
     finally:
         torch.set_num_threads(threads)
+    summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "bar_m": bar, "settle_s": settle,
-            "reflex": reflex is not None, **{k: r.summary() for k, r in reports.items()},
+            "reflex": reflex is not None, **summaries,
             "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
 
@@ -148,12 +156,16 @@ def markdown(result: dict) -> str:
             ("arrival (stays within bar), median", lambda s: "never" if not np.isfinite(s["arrival_median_s"])
              else f"{s['arrival_median_s']:.2f} s"),
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
-            ("reach distance, median", lambda s: cm(s["distance_median_m"]))]
+            ("reach distance, median", lambda s: cm(s["distance_median_m"])),
+            ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN", "teacher": "teacher"}
     lines = [f"{result['complex']}: {result['n']} unseen targets (seed {result['seed']}), error "
              f"{result['settle_s']:.1f} s after the start", "",
              "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
+    if "teacher" in result:
+        lines += ["", f"The DNN controller's step takes {result['network']['step_ms'] / result['teacher']['step_ms']:.3f}× "
+                  "the teacher's, measured in the same process on the same trials."]
     return "\n".join(lines)
 
 
