@@ -69,7 +69,9 @@ def test_dataset_contents(dataset):
     attrs = dict(zarr.open_group(str(dataset)).attrs)
     f = attrs["features"]
     assert attrs["format"] == "biolab.motor/1" and attrs["n"] == 3
-    assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126) and a["delta"].shape == (3, 80, 63)
+    assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126)
+    assert a["delta"].shape == a["desired"].shape == (3, 80, 63)
+    assert a["desired"].min() >= -1e-6 and a["desired"].max() <= 1 + 1e-6
     assert f["hold_step"] == 50
     # The discrepancy at step 0 is zero (the plan starts at the effector) and the activations column
     # is the current activation; reflex inputs are zero before the hold, and stretch during it.
@@ -141,8 +143,8 @@ def test_training_loss_drops_and_reflex_learns_residual(dataset, tmp_path):
 
     g = zarr.open_group(str(dataset))
     v = g["voluntary"][0, 50:]
-    np.testing.assert_allclose(y, g["delta"][0, 50:] + v[:, -63:], atol=1e-7)      # the next activation
-    np.testing.assert_allclose(y - r, vol(torch.from_numpy(v)).detach().numpy(), atol=1e-6)
+    np.testing.assert_array_equal(y, g["desired"][0, 50:])      # the desired activations of the hold
+    np.testing.assert_allclose(y - r, vol(torch.from_numpy(v[:, :-63].copy())).detach().numpy(), atol=1e-6)
     with pytest.raises(BiolabError, match="base model only applies"):
         MotorData(dataset, "voluntary", base_model=vol)
 

@@ -1,7 +1,7 @@
 """What the motor DNNs of one neuromuscular complex sense: their input vectors, defined once.
 
-Voluntary DNN input (``MotorFeatures.voluntary``) in MuJoCo's world frame, z up (the seated
-body's pelvis and thorax are welded to the world, so it is also the trunk's frame), SI units:
+Voluntary state (``MotorFeatures.voluntary``) in MuJoCo's world frame, z up (the seated body's
+pelvis and thorax are welded to the world, so it is also the trunk's frame), SI units:
 
 ====================  =====  ==========================================================
 ``e``                 3      planned point minus effector, ``x_ref(t) − x`` (m)
@@ -11,6 +11,9 @@ body's pelvis and thorax are welded to the world, so it is also the trunk's fram
 ``q̇``                 n_j    their velocities
 ``act``               n_m    the complex's current muscle activations
 ====================  =====  ==========================================================
+
+The voluntary DNN's input is this state without ``act`` (``MotorFeatures.voluntary_inputs``
+values); the training data keeps ``act`` because the label needs it.
 
 The plan is the teacher's: a minimum-jerk path (:class:`~biolab.control.MinimumJerk`) from the
 effector's position when the reach starts to the target. It is the only non-learned part of the
@@ -22,12 +25,18 @@ rate ``(V − V_ref) / L0`` (1/s), where ``L``, ``V`` are the muscle's actuator 
 and the reference is the held posture: ``L_ref`` the lengths when the plan ends and the complex
 starts holding the target, ``V_ref = 0``. Before the hold both are zero.
 
-Outputs: the voluntary DNN gives the activations for the next control step, ``a(t + dt)``; the
-reflex DNN an adjustment added to them. (The teacher's own output is stored as the change
-``Δa = a(t + dt) − a(t)``; learning the change itself was tried and drifts in closed loop: each
-step's error is integrated into the activation, while an absolute activation is corrected every
-step. On a 2-trial imitation test the end-point error was 6.3 cm learning ``Δa`` and 2.1 cm
-learning ``a(t + dt)``, against 15 cm for zero activations.)
+Output: the voluntary DNN gives desired activations, the teacher's static optimisation without
+the one-step bounds of activation dynamics (``Command.desired``); the reflex DNN an adjustment
+added to them; the controller moves the activations towards their sum as fast as activation
+dynamics allow. The voluntary DNN is thus a learnt inverse dynamics and static optimisation: a
+map from the state and the plan to activations. Three alternatives were tried on a 96-trial
+left-arm set and stopped after 3-4 epochs, when they had shown they fail (validation MSE, in
+activation², against a trivial predictor): the change ``Δa`` with the current activations as
+inputs, 3.58e-4, no better than predicting no change (3.58e-4); the teacher's next (bounded)
+activation with those inputs, 0.018, fifty times copying the current activation (3.6e-4);
+without them, 0.042 of a variance of 0.064. A rate limit often pins the teacher's next
+activation to the current one, a record of the past that the state does not show; the desired
+activation depends on the state and the plan alone.
 """
 
 from __future__ import annotations
@@ -74,7 +83,13 @@ class MotorFeatures:
 
     @property
     def voluntary_size(self) -> int:
+        """Values of :meth:`voluntary` (the DNN's inputs, then the current activations)."""
         return 9 + 2 * len(self.joints) + self.muscles
+
+    @property
+    def voluntary_inputs(self) -> int:
+        """Inputs of the voluntary DNN: :meth:`voluntary` without the activations."""
+        return 9 + 2 * len(self.joints)
 
     @property
     def reflex_size(self) -> int:
@@ -89,7 +104,7 @@ class MotorFeatures:
         return data.site_xpos[self.site].copy(), self._jac @ data.qvel
 
     def voluntary(self, data: mujoco.MjData, reference) -> np.ndarray:
-        """The voluntary DNN's input for the plan's ``(x_ref, v_ref, a_ref)`` now."""
+        """The voluntary state for the plan's ``(x_ref, v_ref, a_ref)`` now (module docstring)."""
         x_ref, v_ref, a_ref = reference
         x, v = self.effector(data)
         return np.concatenate([x_ref - x, v_ref - v, a_ref, data.qpos[self.qadr], data.qvel[self.dofs],

@@ -74,7 +74,7 @@ class NetworkPolicy:
     def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
         torch, f = self._torch, controller.features
         with torch.no_grad():
-            x = torch.from_numpy(f.voluntary(data, reference).astype(np.float32))[None]
+            x = torch.from_numpy(f.voluntary(data, reference)[:f.voluntary_inputs].astype(np.float32))[None]
             a = self.voluntary(x)[0].double().numpy()
             if self.reflex is not None and controller.held is not None:
                 r = torch.from_numpy(f.reflex(data, controller.held).astype(np.float32))[None]

@@ -54,12 +54,19 @@ class Command:
         Desired accelerations of the complex's degrees of freedom.
     error : numpy.ndarray
         The task error (m for positions, rad about each axis for orientations).
+    desired : numpy.ndarray or None
+        With ``command(..., desired=True)``: the activations the same static optimisation gives
+        with bounds [0, 1] instead of the one-step reach of activation dynamics. Unlike
+        ``solution.activation``, which a rate limit often pins to the current activation (a
+        record of the past), it is a function of the state and the task alone (the problem is
+        strictly convex): what the motor DNNs learn.
     """
 
     ctrl: np.ndarray
     solution: Solution
     qacc: np.ndarray
     error: np.ndarray
+    desired: np.ndarray | None = None
 
 
 class MinimumJerk:
@@ -207,7 +214,8 @@ class Teacher:
         mujoco.mj_step2(self.model, data)
         return cmd
 
-    def command(self, data: mujoco.MjData, target, velocity=None, acceleration=None) -> Command:
+    def command(self, data: mujoco.MjData, target, velocity=None, acceleration=None,
+                desired: bool = False) -> Command:
         """Controls for the state in ``data`` (after ``mj_step1`` or ``mj_forward``).
 
         Parameters
@@ -219,6 +227,8 @@ class Teacher:
         velocity, acceleration
             The reference's task velocity and acceleration (feedforward of a planned trajectory,
             see :class:`MinimumJerk`); default zero, a fixed target.
+        desired
+            Also solve without the activation-dynamics bounds (``Command.desired``; twice the cost).
         """
         m, D = self.model, self.dofs
         error, jac, jac_dot = self._task(data, target)
@@ -246,12 +256,16 @@ class Teacher:
         moments = moment_matrix(m, data)[np.ix_(self.actuators, D)]
         lower, upper = activation_bounds(m, data, self.actuators)
         # Only limits held (not left) can push back: complementarity of the limit forces.
-        sol = solve_activations(moments * gain[:, None], tau - moments.T @ bias, lower, upper,
-                                J_eq, self.effort_weight, J_limit=into,
-                                residual_weight=np.linalg.inv(np.linalg.cholesky(M_D)),
-                                rest_activation=self.rest_activation)
+        def solve(lo, hi):
+            return solve_activations(moments * gain[:, None], tau - moments.T @ bias, lo, hi,
+                                     J_eq, self.effort_weight, J_limit=into,
+                                     residual_weight=np.linalg.inv(np.linalg.cholesky(M_D)),
+                                     rest_activation=self.rest_activation)
+
+        sol = solve(lower, upper)
         ctrl = ctrl_for_activation(m, data, self.actuators, sol.activation)
-        return Command(ctrl, sol, qacc, error)
+        free = solve(np.zeros_like(lower), np.ones_like(upper)).activation if desired else None
+        return Command(ctrl, sol, qacc, error, free)
 
     # -- pieces -----------------------------------------------------------------------------
     def _task(self, data, target) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

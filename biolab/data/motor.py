@@ -7,8 +7,10 @@ following a minimum-jerk plan of ``duration`` seconds and then holding, for ``se
 all. Every control step is a sample:
 
 - inputs: the voluntary DNN's and the reflex DNN's (:mod:`biolab.control.features`);
-- label: the teacher's activation change ``Δa`` for that state (its static optimisation's
-  activations minus the current ones).
+- labels: the teacher's activation change ``Δa`` for that state (its static optimisation's
+  activations minus the current ones), and its *desired* activations, the same optimisation
+  without the one-step bounds of activation dynamics (``Command.desired``), which the DNNs learn
+  (:mod:`biolab.control.features` says why).
 
 So that the samples cover states around the teacher's path and not only on it (a network that
 imitates it drifts off the path and must know the way back), the executed activations are the
@@ -24,6 +26,7 @@ Format ``biolab.motor/1`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``voluntary``  (n, S, Fv) float32 voluntary inputs per step (S = settle / timestep steps)
 ``reflex``     (n, S, Fr) float32 reflex inputs per step (zero before the hold)
 ``delta``      (n, S, M)  float32 the teacher's Δa per step
+``desired``    (n, S, M)  float32 the teacher's desired activations per step
 ``target``     (n, 3)     target, world frame (m)
 ``start``      (n, 3)     effector position at the start (m)
 ``final_error`` (n,)      teacher's distance to the target at the end (m)
@@ -64,6 +67,7 @@ LAYOUT = store.Layout(
         "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
         "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
         "delta": (lambda f: (f["steps"], f["muscles"]), "float32"),
+        "desired": (lambda f: (f["steps"], f["muscles"]), "float32"),
         "target": (lambda f: (3,), "float32"),
         "start": (lambda f: (3,), "float32"),
         "final_error": (lambda f: (), "float32"),
@@ -142,7 +146,8 @@ class MotorSynthConfig:
                 "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
                 "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
                 "muscles": body.group(self.complex).muscle_names(body.model),
-                "label_definition": "delta = teacher's activation for the next step minus the current activation",
+                "label_definition": "delta = teacher's activation for the next step minus the current activation; "
+                                    "desired = its static optimisation with bounds [0, 1]",
                 "feature_definition": definition, "code_version": store.code_version()}
 
     def to_dict(self) -> dict:
@@ -168,12 +173,14 @@ class _Demonstrator:
         if self.rows is None:
             self.rows = {"voluntary": np.empty((self.steps, f.voluntary_size), np.float32),
                          "reflex": np.empty((self.steps, f.reflex_size), np.float32),
-                         "delta": np.empty((self.steps, f.muscles), np.float32)}
-        cmd = self.teacher.command(data, *reference)
+                         "delta": np.empty((self.steps, f.muscles), np.float32),
+                         "desired": np.empty((self.steps, f.muscles), np.float32)}
+        cmd = self.teacher.command(data, *reference, desired=True)
         delta = cmd.solution.activation - data.act[f.actadr]
         self.rows["voluntary"][k] = f.voluntary(data, reference)
         self.rows["reflex"][k] = f.reflex(data, controller.held)
         self.rows["delta"][k] = delta
+        self.rows["desired"][k] = cmd.desired
         t = data.time - controller.start_time
         data.xfrc_applied[self.body_id, :3] = self.push if self.push_time <= t < self.push_time + PUSH_S else 0.0
         self.noise = self.phi * self.noise + self.sigma * np.sqrt(1 - self.phi ** 2) * self.rng.standard_normal(len(delta))

@@ -107,9 +107,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     body = body or build_body()
     m, d = body.model, body.data
     features = MotorFeatures.of(body, complex)
-    if features.voluntary_size != voluntary.in_mean.shape[0]:
+    if features.voluntary_inputs != voluntary.in_mean.shape[0]:
         raise BiolabError(f"the model expects {voluntary.in_mean.shape[0]} inputs; this body's {complex} gives "
-                          f"{features.voluntary_size} (another body configuration?)")
+                          f"{features.voluntary_inputs} (another body configuration?)")
     duration = float(attrs.get("duration_s"))
     settle = float(attrs.get("settle_s") if settle is None else settle)
     steps = int(round(settle / m.opt.timestep))

@@ -4,12 +4,13 @@ A row of the store is a trial; it gives one training sample per control step. Th
 the seeded validation split (whole trials: validation reaches are never trained on) and the
 streaming of :class:`~biolab.train.dataset.ChunkStream` are the vision datasets'.
 
-The label is the teacher's activation for the next step, ``a + Δa`` (the stored change plus the
-current activation, the last M voluntary inputs; :mod:`biolab.control.features` says why).
+The label is the teacher's desired activation (``desired``: its static optimisation without the
+one-step bounds of activation dynamics; :mod:`biolab.control.features` says why). The voluntary
+DNN's input is the stored voluntary state without its last M values, the current activations.
 
-- ``part="voluntary"``: voluntary inputs → that activation, every step of the trial.
-- ``part="reflex"``: reflex inputs → that activation during the hold (steps from ``hold_step``
-  on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
+- ``part="voluntary"``: voluntary inputs → desired activations, every step of the trial.
+- ``part="reflex"``: reflex inputs → desired activations during the hold (steps from
+  ``hold_step`` on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
   so their sum, which the controller applies, imitates the teacher without counting a
   correction twice.
@@ -67,8 +68,8 @@ class MotorData(ChunkedData):
             raise BiolabError(f"{self.path}: {self.n} complete trials; training needs at least two")
         self.first_step = 0 if part == "voluntary" else int(f["hold_step"])
         self.samples_per_row = int(f["steps"]) - self.first_step
-        self.num_features = int(f[part])
         self.num_outputs = int(f["muscles"])
+        self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
         self.outputs = tuple(f"a_{m}" for m in attrs.get("muscles", range(self.num_outputs)))
         self.default_hidden = VOLUNTARY_HIDDEN if part == "voluntary" else REFLEX_HIDDEN
         if base_model is not None and part != "reflex":
@@ -90,8 +91,9 @@ class MotorData(ChunkedData):
         steps = slice(self.first_step, None)
         v = np.asarray(self.group["voluntary"][start:stop])[pick][:, steps]
         v = v.reshape(-1, v.shape[-1])
-        y = np.asarray(self.group["delta"][start:stop])[pick][:, steps]
-        y = y.reshape(-1, y.shape[-1]) + v[:, -self.num_outputs:]
+        y = np.asarray(self.group["desired"][start:stop])[pick][:, steps]
+        y = y.reshape(-1, y.shape[-1]).copy()
+        v = np.ascontiguousarray(v[:, :-self.num_outputs])
         if self.part == "voluntary":
             return v, y
         x = np.asarray(self.group["reflex"][start:stop])[pick][:, steps]
