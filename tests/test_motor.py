@@ -41,8 +41,8 @@ def _arrays(path):
 
 def test_features_sizes(body):
     arm, leg = MotorFeatures.of(body, "left_arm"), MotorFeatures.of(body, "right_leg")
-    assert (arm.muscles, len(arm.joints), arm.voluntary_size, arm.reflex_size) == (63, 38, 148, 126)
-    assert (leg.muscles, len(leg.joints), leg.voluntary_size, leg.reflex_size) == (40, 14, 77, 80)
+    assert (arm.muscles, len(arm.joints), arm.voluntary_size, arm.voluntary_inputs, arm.reflex_size) == (63, 38, 148, 85, 126)
+    assert (leg.muscles, len(leg.joints), leg.voluntary_size, leg.voluntary_inputs, leg.reflex_size) == (40, 14, 77, 37, 80)
     # MuJoCo's optimal fibre length: the muscle's force-length curve peaks there (FL(1) = 1).
     m = body.model
     i = arm.actuators[0]
@@ -55,13 +55,14 @@ def test_features_sizes(body):
 
 
 def test_network_sizes():
-    v, r = voluntary_dnn(148, 63), reflex_dnn(63)
+    v, r = voluntary_dnn(85, 63), reflex_dnn(63)             # the left arm's
     assert v.config["hidden"] == (300,) * 6 and r.config["hidden"] == (100,) * 4
-    assert v.num_parameters == (148 * 300 + 300) + 5 * (300 * 300 + 300) + (300 * 63 + 63) == 515_163
+    assert v.num_parameters == (85 * 300 + 300) + 5 * (300 * 300 + 300) + (300 * 63 + 63) == 496_263
     assert r.num_parameters == (126 * 100 + 100) + 3 * (100 * 100 + 100) + (100 * 63 + 63) == 49_363
+    assert voluntary_dnn(37, 40).num_parameters == 474_940 and reflex_dnn(40).num_parameters == 42_440   # right leg
     import torch
 
-    assert v(torch.zeros(5, 148)).shape == (5, 63) and r(torch.zeros(5, 126)).shape == (5, 63)
+    assert v(torch.zeros(5, 85)).shape == (5, 63) and r(torch.zeros(5, 126)).shape == (5, 63)
 
 
 def test_dataset_contents(dataset):

@@ -42,7 +42,7 @@ def cmd_synth_motor(args) -> None:
     group = open_dataset(args.output, layout=LAYOUT)
     f = group.attrs["features"]
     print(f"{args.output}: {group.attrs['n']} {args.complex} trials of {f['steps']} steps; voluntary inputs "
-          f"{f['voluntary']}, reflex inputs {f['reflex']}, {f['muscles']} muscles; chunk {group.attrs['chunk']}")
+          f"{f['voluntary'] - f['muscles']}, reflex inputs {f['reflex']}, {f['muscles']} muscles; chunk {group.attrs['chunk']}")
 
 
 def add_commands(sub) -> None:

@@ -58,7 +58,7 @@ def cmd_eval_motor(args) -> None:
 
     voluntary, reflex = _motor_models(args.model)
     result = evaluate_motor(voluntary, reflex, complex=args.complex, n=args.n, seed=args.seed,
-                            teacher=not args.no_teacher)
+                            teacher=not args.no_teacher, training_targets=args.training_targets)
     save(result, args.output)
     print(markdown(result))
     print(f"wrote {args.output}/motor_eval.json and .md")
@@ -91,5 +91,7 @@ def add_commands(sub) -> None:
     p.add_argument("--n", type=int, default=MOTOR_N, help=f"targets (default {MOTOR_N})")
     p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")
     p.add_argument("--no-teacher", action="store_true", help="skip the teacher on the same targets")
+    p.add_argument("--training-targets", action="store_true",
+                   help="diagnostic: the first reach of each training chunk instead of unseen targets")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")
     p.set_defaults(func=cmd_eval_motor)

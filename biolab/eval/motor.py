@@ -60,7 +60,7 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
 
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
                    seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
-                   progress: bool = True) -> dict:
+                   progress: bool = True, training_targets: bool = False) -> dict:
     """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
 
     Parameters
@@ -77,6 +77,10 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         A :func:`~biolab.body.build_body` body to reuse.
     settle
         Seconds per trial (default the training set's).
+    training_targets
+        Diagnostic: replay the first trial of each of the training set's first ``n`` chunks
+        (their start and target come from ``default_rng([data seed, k])`` first), reaches the
+        DNNs were trained on (or validated on, when the split put them there).
 
     Returns
     -------
@@ -121,6 +125,10 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     if teacher:
         reports["teacher"] = ReachReport(complex, bar=bar)
     rng = np.random.default_rng([EVAL_STREAM, int(seed)])
+    if training_targets:
+        chunks = -(-int(attrs["n"]) // int(attrs["chunk"]))
+        if n > chunks:
+            raise BiolabError(f"the training set has {chunks} chunks; ask for at most --n {chunks} training targets")
     tone = body.neck_tone()
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
     targets, seconds = [], {k: 0.0 for k in reports}
@@ -129,6 +137,8 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     torch.set_num_threads(1)
     try:
         for _ in tqdm(range(n), desc=f"eval motor {complex}", unit="trial", disable=not progress):
+            if training_targets:
+                rng = np.random.default_rng([int(attrs["seeds"]["data"]), len(targets)])
             target = start_reach(body, complex, rng, tone)
             targets.append(target.tolist())
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -140,7 +150,8 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     finally:
         torch.set_num_threads(threads)
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
-    return {"complex": complex, "n": n, "seed": int(seed), "bar_m": bar, "settle_s": settle,
+    return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
+            "bar_m": bar, "settle_s": settle,
             "reflex": reflex is not None, **summaries,
             "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
@@ -159,7 +170,8 @@ def markdown(result: dict) -> str:
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN", "teacher": "teacher"}
-    lines = [f"{result['complex']}: {result['n']} unseen targets (seed {result['seed']}), error "
+    which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
+    lines = [f"{result['complex']}: {result['n']} {which}, error "
              f"{result['settle_s']:.1f} s after the start", "",
              "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
