@@ -195,3 +195,21 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     assert res["teacher"]["relative_residual_median"] is not None and res["network"]["relative_residual_median"] is None
     assert main(["eval", "motor", str(tmp_path / "run" / "reflex" / "model.pt"), "--n", "1"]) == 2
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2
+
+
+def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
+    import biolab.control as control
+    from biolab.data import motor
+
+    calls = []
+    real = control.start_reach
+
+    def flaky(body, group, rng, tone=None):
+        calls.append(rng.uniform())          # consumes the stream like a failed draw
+        if len(calls) == 1:
+            raise BiolabError("no posture clear of contacts in 100 draws")
+        return real(body, group, rng, tone)
+
+    monkeypatch.setattr(control, "start_reach", flaky)
+    target = motor._draw(body, "left_arm", np.random.default_rng(5), None)
+    assert len(calls) == 2 and target.shape == (3,)
