@@ -23,7 +23,8 @@ informative samples.
 
 Format ``biolab.motor/1`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
 --------------------------------------------------------------------------------------------
-``voluntary``  (n, S, Fv) float32 voluntary inputs per step (S = settle / timestep steps)
+``voluntary``  (n, S, Fv) float32 voluntary state per step (S = settle / timestep steps): the
+                voluntary DNN's inputs, then the current activations (:mod:`biolab.control.features`)
 ``reflex``     (n, S, Fr) float32 reflex inputs per step (zero before the hold)
 ``delta``      (n, S, M)  float32 the teacher's Δa per step
 ``desired``    (n, S, M)  float32 the teacher's desired activations per step
