@@ -12,7 +12,7 @@ import zarr
 from biolab import BiolabError
 from biolab.cli import main
 from biolab.control import (MotorController, MotorFeatures, MinimumJerk, NetworkPolicy, TeacherPolicy,
-                            motor_teacher, start_reach)
+                            motor_teacher, start_random_reach)
 from biolab.data.motor import LAYOUT, MotorSynthConfig, synthesize_motor
 from biolab.nets import reflex_dnn, voluntary_dnn
 from biolab.train import MotorData, fit, fit_motor, load_model, read_log
@@ -107,7 +107,7 @@ def test_neck_refused_with_reason(capsys, tmp_path):
 def test_controller_with_teacher_retraces_teacher(body):
     m, d = body.model, body.data
     rng = np.random.default_rng(11)
-    target = start_reach(body, "left_arm", rng)
+    target = start_random_reach(body, "left_arm", rng)
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_INTEGRATION))
     mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
     features = MotorFeatures.of(body, "left_arm")
@@ -161,7 +161,7 @@ def test_imitation_beats_zero_activation(body, dataset, tmp_path):
     steps = 80
 
     def replay(policy):
-        target = start_reach(body, "left_arm", np.random.default_rng([CFG.seed, 0]))   # trial 0's draw
+        target = start_random_reach(body, "left_arm", np.random.default_rng([CFG.seed, 0]))   # trial 0's draw
         ctl = MotorController(m, features, policy, CFG.duration)
         ctl.reset(d, target)
         for _ in range(steps):
@@ -202,7 +202,7 @@ def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
     from biolab.data import motor
 
     calls = []
-    real = control.start_reach
+    real = control.start_random_reach
 
     def flaky(body, group, rng, tone=None):
         calls.append(rng.uniform())          # consumes the stream like a failed draw
@@ -210,6 +210,6 @@ def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
             raise BiolabError("no posture clear of contacts in 100 draws")
         return real(body, group, rng, tone)
 
-    monkeypatch.setattr(control, "start_reach", flaky)
+    monkeypatch.setattr(control, "start_random_reach", flaky)
     target = motor._draw(body, "left_arm", np.random.default_rng(5), None)
     assert len(calls) == 2 and target.shape == (3,)

@@ -5,7 +5,7 @@ orientation) into muscle controls by inverse dynamics and bounded static optimis
 source of training data for the motor networks and the baseline they are compared with.
 """
 
-from .evaluate import ReachReport, reach_trials, start_reach
+from .evaluate import ReachReport, reach_trials, start_random_reach
 from .features import MotorFeatures
 from .policy import MotorController, NetworkPolicy, TeacherPolicy, motor_teacher
 from .muscles import (activation_bounds, ctrl_for_activation, force_affine, moment_matrix,
@@ -15,6 +15,6 @@ from .teacher import Command, MinimumJerk, Teacher, look_rotation
 from .workspace import sample_posture, satisfy_joint_equalities
 
 __all__ = ["Command", "MotorController", "MotorFeatures", "NetworkPolicy", "ReachReport", "TeacherPolicy",
-           "motor_teacher", "start_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
+           "motor_teacher", "start_random_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
            "force_affine", "look_rotation", "moment_matrix", "muscle_actuators", "sample_posture", "satisfy_joint_equalities",
            "solve_activations"]

@@ -62,13 +62,12 @@ class ReachReport:
         return out
 
 
-def start_reach(body, group: str, rng: np.random.Generator, tone: np.ndarray | None = None) -> np.ndarray:
-    """Put ``body`` at rest in a random start posture of ``group`` and return a random target.
+def draw_start_and_target(body, group: str, rng: np.random.Generator) -> np.ndarray:
+    """Draw a reachable target, then put ``group`` at rest in a second random posture; the target.
 
-    The target is the end effector's position in another random posture of the group
+    The target is the end effector's position in a random posture of the group
     (:func:`~biolab.control.sample_posture` within :data:`SPANS`, joint couplings satisfied,
-    clear of contacts), so it is reachable; the neck's activations and controls are set to its
-    tone (``tone``, default :meth:`~biolab.body.Body.neck_tone`), which holds the head upright.
+    clear of contacts), so it is reachable; the start is the next draw from ``rng``.
     """
     m, d = body.model, body.data
     g = body.group(group)
@@ -77,6 +76,17 @@ def start_reach(body, group: str, rng: np.random.Generator, tone: np.ndarray | N
     target = d.site_xpos[g.end_effector_site].copy()
     body.reset()
     sample_posture(m, d, g.joints, rng, span=SPANS[group])
+    return target
+
+
+def start_random_reach(body, group: str, rng: np.random.Generator, tone: np.ndarray | None = None) -> np.ndarray:
+    """Put ``body`` at rest in a random start posture of ``group`` and return a random target.
+
+    Postures from :func:`draw_start_and_target`; the neck's activations and controls are set to
+    its tone (``tone``, default :meth:`~biolab.body.Body.neck_tone`), which holds the head upright.
+    """
+    m, d = body.model, body.data
+    target = draw_start_and_target(body, group, rng)
     neck = body.group("neck").actuators
     tone = body.neck_tone() if tone is None else tone
     d.act[m.actuator_actadr[neck]] = tone
@@ -110,7 +120,7 @@ def reach_trials(body, group: str, n: int = 10, seed: int = 0, duration: float =
     report = ReachReport(group)
     steps = int(round(settle / m.opt.timestep))
     for _ in tqdm(range(n), desc=f"reach {group}", disable=not progress):
-        target = start_reach(body, group, rng, tone)
+        target = start_random_reach(body, group, rng, tone)
         teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
                           rest=d.qpos[m.jnt_qposadr[g.joints]].copy())
         start = d.site_xpos[g.end_effector_site].copy()

@@ -2,7 +2,7 @@
 
 One *trial* is a reach of one complex, simulated with gravity and muscle dynamics
 (:class:`~biolab.control.MotorController`'s step pattern): a random reachable start and target
-(:func:`~biolab.control.start_reach`), the teacher (:func:`~biolab.control.motor_teacher`)
+(:func:`~biolab.control.start_random_reach`), the teacher (:func:`~biolab.control.motor_teacher`)
 following a minimum-jerk plan of ``duration`` seconds and then holding, for ``settle`` seconds in
 all. Every control step is a sample:
 
@@ -190,17 +190,17 @@ class _Demonstrator:
 
 
 def _draw(body, complex: str, rng, tone, attempts: int = 10):
-    """:func:`~biolab.control.start_reach`, drawn again when a posture clear of contacts is not
+    """:func:`~biolab.control.start_random_reach`, drawn again when a posture clear of contacts is not
     found (a leg's whole range has many postures with the foot in the floor); the draws come from
     ``rng`` in order, so a chunk stays a function of its seed."""
-    from ..control import start_reach
+    from ..control import start_random_reach
 
     for _ in range(attempts - 1):
         try:
-            return start_reach(body, complex, rng, tone)
+            return start_random_reach(body, complex, rng, tone)
         except BiolabError:
             pass
-    return start_reach(body, complex, rng, tone)
+    return start_random_reach(body, complex, rng, tone)
 
 
 def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None) -> dict:

@@ -28,8 +28,8 @@ import mujoco
 import numpy as np
 from tqdm.auto import tqdm
 
-from ..control import MinimumJerk, ReachReport, Teacher, sample_posture
-from ..control.evaluate import REACH_DURATION_S, SETTLE_S, SPANS
+from ..control import MinimumJerk, ReachReport, Teacher
+from ..control.evaluate import REACH_DURATION_S, SETTLE_S, SPANS, draw_start_and_target
 from ..errors import BiolabError, check_range
 
 #: A policy: ``policy(data, target, velocity, acceleration) -> Command``, advancing ``data`` one step.
@@ -66,15 +66,8 @@ def draw_reach(body, group: str, rng: np.random.Generator) -> Reach:
     (the middle of the arm joints' ranges, the legs' whole range clear of contacts); the start
     posture is a second draw. The same generator state gives the same trial as ``reach_trials``.
     """
-    group = check_complex(group)
-    m, d = body.model, body.data
-    g = body.group(group)
-    body.reset()
-    sample_posture(m, d, g.joints, rng, span=SPANS[group])
-    target = d.site_xpos[g.end_effector_site].copy()
-    body.reset()
-    sample_posture(m, d, g.joints, rng, span=SPANS[group])
-    start = d.qpos.copy()
+    target = draw_start_and_target(body, check_complex(group), rng)
+    start = body.data.qpos.copy()
     body.reset()
     return Reach(group, start, target)
 
