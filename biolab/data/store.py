@@ -175,10 +175,15 @@ def create_or_resume(path, n: int, attrs: dict, layout: Layout = FOVEATION):
 
 def write_chunk(group, k: int, rows: dict) -> None:
     """Write chunk ``k``'s rows of every array in ``rows`` (chunk-aligned, so whole chunk files)."""
+    import zarr
+
     start = k * int(group.attrs["chunk"])
-    for name in rows:
-        data = rows[name]
-        group[name][start:start + len(data)] = data
+    # Chunks are written whole and are never worth dropping as all fill value: skip zarr's scan
+    # for that, which cost more CPU than the lz4 compression of an ONV chunk (17 of 31 ms).
+    with zarr.config.set({"array.write_empty_chunks": True}):
+        for name in rows:
+            data = rows[name]
+            group[name][start:start + len(data)] = data
 
 
 def commit(group, n: int) -> None:

@@ -62,6 +62,7 @@ class RetinaRenderer:
             "sampler": {"type": "independent", "sample_count": self.spp},
         })
         self.sensor.set_retinas(retinas)
+        self._film_index = (None, None)     # (film shape, its ONV gather index), made on first use
         self.set_eyes(self.eyes)
 
     def _retina(self, eye: Eye):
@@ -155,30 +156,44 @@ class RetinaRenderer:
             # mi.render would raise a bare Exception (a traceback on the command line).
             raise BiolabError("the scene has no integrator; add one, e.g. <integrator type=\"direct\"/> "
                               "in XML or 'integrator': {'type': 'direct'} in a scene dict")
+        import drjit as dr
+
+        width = self.retinas[0].n * (3 if self.mode == "rgb" else 1)
+        if out is not None and (out.ndim != 2 or len(out) > len(self.eyes) or out.shape[1] != width):
+            raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, {width})")
         try:
-            img = np.asarray(mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed), dtype=np.float32)
+            img = mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
         except RuntimeError as exc:
             # Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in a
             # RuntimeError; hand it back as the interrupt it is, so long jobs stop cleanly.
             if isinstance(exc.__cause__, KeyboardInterrupt):
                 raise KeyboardInterrupt from None
             raise
-        if out is not None:
-            b, n = len(out), self.retinas[0].n
-            if out.ndim != 2 or b > len(self.eyes) or out.shape[1] != n * (3 if self.mode == "rgb" else 1):
-                raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, "
-                                  f"{n * (3 if self.mode == 'rgb' else 1)})")
-        if self.mode == "rgb":
-            if out is None:
-                return np.ascontiguousarray(img[..., :3].transpose(0, 2, 1).reshape(len(self.eyes), -1))
-            np.copyto(out.reshape(b, 3, n), img[:b, :, :3].transpose(0, 2, 1), casting="same_kind")
-            return out
-        classes = np.stack([self.retinas[i].classes for i in self.retina_index]).astype(np.int64)
-        onv = np.take_along_axis(img, classes[..., None], axis=2)[..., 0]
+        # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
+        # Dr.Jit, and narrowed there when the caller stores float16: the same values as a numpy
+        # transpose and cast, without a strided pass over the film (13% of a synthesis chunk).
+        onv = dr.gather(mi.Float, img.array, self._onv_index(img.shape))
+        if out is not None and out.dtype == np.float16:
+            onv = dr.float16_array_t(mi.Float)(onv)
+        onv = np.asarray(onv).reshape(len(self.eyes), width)
         if out is None:
             return onv
-        out[:] = onv[:b]
+        out[:] = onv[:len(out)]
         return out
+
+    def _onv_index(self, film_shape) -> "mi.UInt32":
+        """Film offsets of each ONV value: channel-major RGB, or each photoreceptor's own class."""
+        import mitsuba as mi
+
+        if self._film_index[0] != tuple(film_shape):
+            b, n, c = film_shape
+            base = (np.arange(b)[:, None] * n + np.arange(n)[None]) * c           # (B, N) pixel offsets
+            if self.mode == "rgb":
+                idx = base[:, None, :] + np.arange(3)[None, :, None]              # (B, 3, N)
+            else:
+                idx = base + np.stack([self.retinas[i].classes for i in self.retina_index])
+            self._film_index = (tuple(film_shape), mi.UInt32(idx.reshape(-1).astype(np.uint32)))
+        return self._film_index[1]
 
     def chief_rays(self) -> tuple[np.ndarray, np.ndarray]:
         """(B, N, 3) world origins and directions of the rays through the pupil centre."""
