@@ -125,6 +125,9 @@ class TargetRanges:
 #: (training saw greys and pale tints) and the full training field of distances and angles.
 EVAL_RANGES = TargetRanges(radius_m=(0.035, 0.12), distance_m=(0.5, 1.0),
                            colors=((0.8, 0.1, 0.1), (0.1, 0.7, 0.1), (0.2, 0.3, 0.9), (0.9, 0.8, 0.1)))
+#: Initial eccentricity of evaluation (and task) targets: uniform over the field, where the
+#: training set's power 3 crowds the fovea.
+EVAL_ECC_POWER = 1.0
 #: Radii the evaluation refuses (inside the training range): targets are redrawn there.
 EVAL_EXCLUDE_RADIUS_M = TargetRanges().radius_m
 

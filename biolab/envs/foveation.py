@@ -2,7 +2,9 @@
 
 The scene is the bundled ``foveation`` sphere, placed and sized per episode as the training
 set's targets (:func:`biolab.data.targets.sample_targets`, :class:`~biolab.data.targets.TargetRanges`
-defaults), seen by ``biolab.Binocular()``'s two eyes at the head frame's origin (the world frame).
+defaults) except for the initial eccentricity, uniform in 0–80° as in the evaluation (the
+training set puts 40% of its starts within 5° for the precision of the last saccades; a task
+should not start that close that often), seen by ``biolab.Binocular()``'s two eyes at the head frame's origin (the world frame).
 Each step renders both ONVs with one :class:`~biolab.render.RetinaRenderer` (one kernel, two views).
 
 Spaces
@@ -25,12 +27,15 @@ reward
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import gymnasium
 import numpy as np
 from gymnasium import spaces
 
 from ..data.synthesis import DEFAULT_LAYOUT, DEFAULT_SCENE, TARGET_ID
-from ..data.targets import EYE_POSITIONS, TargetRanges, angular_error_deg, labels, sample_targets
+from ..data.targets import (EVAL_ECC_POWER, EYE_POSITIONS, TargetRanges, angular_error_deg, labels,
+                             sample_targets)
 from ..errors import BiolabError, check_range
 
 #: Defaults of the environment, in one place.
@@ -78,7 +83,7 @@ class FoveationEnv(gymnasium.Env):
         self.max_steps = check_range("foveation env", "max_steps", max_steps, 1, 100000, integer=True)
         if not isinstance(layout, str):
             raise BiolabError(f"foveation env: layout={layout!r} must be a layout name (biolab.available_layouts())")
-        self.ranges = TargetRanges()
+        self.ranges = replace(TargetRanges(), ecc_power=EVAL_ECC_POWER)
         self.eyes = Binocular(layout=layout)
         if not np.allclose([e.position for e in self.eyes], EYE_POSITIONS):
             raise BiolabError("foveation env: the eyes must sit where the targets' geometry puts them")

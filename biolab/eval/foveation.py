@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..data.targets import EVAL_EXCLUDE_RADIUS_M, EVAL_RANGES, angular_error_deg, sample_targets, wrap_deg
+from ..data.targets import (EVAL_ECC_POWER, EVAL_EXCLUDE_RADIUS_M, EVAL_RANGES, angular_error_deg, sample_targets,
+                            wrap_deg)
 from ..errors import BiolabError, check_range
 
 #: Defaults of the evaluation, in one place.
@@ -27,7 +28,6 @@ DEFAULT_SACCADES = 3
 BINS_DEG = (0, 2, 5, 10, 20, 30, 45, 60, 80)
 WITHIN_DEG = 60.0               # the bar: median error <= 0.5 deg after 3 saccades within 60 deg
 BAR_DEG = 0.5
-EVAL_ECC_POWER = 1.0            # eccentricity uniform over the field
 
 
 def network_policy(model, batch: int = 512, int8: bool = False):
