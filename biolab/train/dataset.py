@@ -66,6 +66,10 @@ class ChunkedData:
 
     samples_per_row = 1
     shared_input_scale = False
+
+    def informative(self, x: np.ndarray) -> np.ndarray:
+        """Which input rows can predict their labels (validation counts only those): all."""
+        return np.ones(len(x), dtype=bool)
     units = "deg"
     outputs = ("dtheta", "dphi")
     num_outputs = 2
@@ -141,6 +145,10 @@ class FoveationData(ChunkedData):
 
     default_hidden = PAPER_HIDDEN
     shared_input_scale = True
+
+    def informative(self, x: np.ndarray) -> np.ndarray:
+        """Rows whose ONV sees anything: an all-black retina cannot tell where the sphere is."""
+        return (x != 0).any(axis=1)
 
     @property
     def title(self) -> str:

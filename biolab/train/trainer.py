@@ -199,18 +199,28 @@ def _standardization(data: ChunkedData, rows) -> dict:
 
 
 def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
-    """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs."""
+    """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs.
+
+    Only samples whose input can predict the label count (``ChunkedData.informative``): a
+    foveation pair whose ONV is all black (the sphere outside the field, or only its unlit side
+    in view) carries a label nothing in the input predicts. Those were 0.7% of the default
+    set's pairs but, with errors of tens of degrees, most of its validation MSE, so that early
+    stopping and the best epoch followed how the network extrapolated on black retinas rather
+    than how well it foveates (measured: the epoch picked that way was 0.40° off near the fovea,
+    a later one 0.25°).
+    """
     model.eval()
     sq, count = 0.0, 0
     with torch.no_grad():
         for x, y in stream.epoch(0):
             part = ctx.share(len(x))
-            xb = torch.from_numpy(x[part]).to(device)
-            yb = torch.from_numpy(y[part]).to(device)
+            keep = stream.data.informative(x[part])
+            xb = torch.from_numpy(x[part][keep]).to(device)
+            yb = torch.from_numpy(y[part][keep]).to(device)
             sq += float(((model(xb) - yb) ** 2).sum(dtype=torch.float64))
             count += yb.numel()
     sq, count = ctx.all_sum([sq, count])
-    return sq / count if math.isfinite(sq) else float("nan")
+    return sq / count if count and math.isfinite(sq) else float("nan")
 
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
