@@ -60,7 +60,8 @@ def _stack_layers(nets, width: int, dtype, first: int = 0) -> tuple[nn.Parameter
 class _Stacked(nn.Module):
     """What both stacks share: the stacked layers after the first, and the output scaling."""
 
-    def _init_common(self, models, nets, dtype, first: int) -> None:
+    def __init__(self, models, nets, dtype, first: int):
+        super().__init__()
         self.outputs = [n.config["out_features"] for n in nets]
         width = max(self.outputs)
         self.weights, self.biases = _stack_layers(nets, width, dtype, first)
@@ -101,9 +102,8 @@ class VisionStack(_Stacked):
     """
 
     def __init__(self, models: Sequence[nn.Module], dtype: torch.dtype = torch.float32):
-        super().__init__()
         nets = _nets(models, "VisionStack")
-        self._init_common(models, nets, dtype, first=0)
+        super().__init__(models, nets, dtype, first=0)
         if self.scaled:
             self.register_buffer("in_mean", torch.stack([m.in_mean for m in models]).unsqueeze(1))
             self.register_buffer("in_scale", torch.stack([m.in_scale for m in models]).unsqueeze(1))
@@ -140,7 +140,6 @@ class QuantizedVisionStack(_Stacked):
     """
 
     def __init__(self, models: Sequence[nn.Module], inputs: Sequence[int]):
-        super().__init__()
         nets = _nets(models, "QuantizedVisionStack")
         inputs = [int(i) for i in inputs]
         if len(inputs) != len(nets) or min(inputs) < 0:
@@ -149,7 +148,7 @@ class QuantizedVisionStack(_Stacked):
         self.num_inputs = max(inputs) + 1
         if sorted(set(inputs)) != list(range(self.num_inputs)):
             raise BiolabError(f"QuantizedVisionStack: inputs {inputs} leave an input index unused")
-        self._init_common(models, nets, torch.float32, first=1)
+        super().__init__(models, nets, torch.float32, first=1)
         self.groups = [[m for m, i in enumerate(inputs) if i == e] for e in range(self.num_inputs)]
         order = [m for g in self.groups for m in g]
         self.register_buffer("order", torch.tensor([order.index(m) for m in range(len(nets))]))

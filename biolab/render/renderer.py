@@ -171,7 +171,8 @@ class RetinaRenderer:
             raise
         # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
         # Dr.Jit, and narrowed there when the caller stores float16: the same values as a numpy
-        # transpose and cast, without a strided pass over the film (13% of a synthesis chunk).
+        # transpose and cast, without a strided pass over the film (this saved 13% of a
+        # synthesis chunk's render time).
         onv = dr.gather(mi.Float, img.array, self._onv_index(img.shape))
         if out is not None and out.dtype == np.float16:
             onv = dr.float16_array_t(mi.Float)(onv)
