@@ -19,6 +19,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "biolab.eval.cli",
     "biolab.bridge.cli",
     "biolab.reaching.cli",
+    "biolab.cannon.cli",
 )
 
 
@@ -125,7 +126,7 @@ def cmd_onv(args) -> None:
 def cmd_demo(args) -> None:
     from .demo import run_demo
 
-    run_demo(args.output, spp=args.spp, seed=args.seed)
+    run_demo(args.output, spp=args.spp, seed=args.seed, balls=args.balls, scale=args.scale)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -164,10 +165,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="also draw the retinal response map")
     p.set_defaults(func=cmd_onv)
 
-    p = sub.add_parser("demo", help="the main job: render the bundled scenes and draw both retinas")
+    p = sub.add_parser("demo", help="the main job: the retinas, the bundled scenes, the body, and the cannon")
     p.add_argument("-o", "--output", default="out", help="output folder (default out/)")
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--balls", type=int, default=10, help="cannon shots (default 10; 0: no cannon)")
+    from .cannon.models import SCALES
+
+    p.add_argument("--scale", default="default", choices=tuple(SCALES),
+                   help="recipe of the cannon's cached networks (default: made on the first run, ~15 min)")
     p.set_defaults(func=cmd_demo)
 
     import importlib

@@ -1,10 +1,13 @@
-"""The main job on its embedded defaults: render every bundled scene, draw both retinas, and
-show the seated body seeing its own raised arm.
+"""The main job on its embedded defaults: the retinas, the scenes, the body, and the cannon.
 
-Until the cannon demo exists this is what ``make demo`` runs: the paper's Fig. 4 (both
-retinas' photoreceptors); for each scene in ``scenes/``, both eyes' ONVs (npz, the CLI's
-contract) and their retinal response maps (Figs. 6-7); and the musculoskeletal body with its
-left arm raised into view, muscles coloured by activation, beside both retinas (Figs. 7-8).
+What ``make demo`` runs: the paper's Fig. 4 (both retinas' photoreceptors); for each scene in
+``scenes/``, both eyes' ONVs (npz, the CLI's contract) and their retinal response maps (Figs.
+6-7); the musculoskeletal body with its left arm raised into view, muscles coloured by
+activation, beside both retinas (Figs. 7-8); and the cannon demo (Fig. 8, :mod:`biolab.cannon`):
+balls shot at the seated human, who sees them only through its retinas, foveates them with its
+networks and intercepts them with its limbs, into ``out/cannon/`` (metrics, tables, a video).
+The cannon's networks are made on the first run (at the reduced scale of
+:data:`biolab.cannon.models.RECIPE`) and cached (:func:`biolab.cannon.models.default_models`).
 """
 
 from __future__ import annotations
@@ -23,8 +26,9 @@ from .viz import plot_layouts, save_png
 RAISED_LEFT_ARM = {"shoulder_elv_l": 100, "elv_angle_l": 70, "elbow_flexion_l": 90}
 
 
-def run_demo(output="out", spp: int = 16, seed: int = 0) -> list[Path]:
-    """Render the bundled scenes with two paper-default eyes; return the files written."""
+def run_demo(output="out", spp: int = 16, seed: int = 0, balls: int = 10, scale: str = "default") -> list[Path]:
+    """Render the bundled scenes with two paper-default eyes, the body, and run the cannon
+    (``balls`` shots, models of ``scale``); return the files written."""
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
     left, right = Binocular(seed=seed)
@@ -41,5 +45,11 @@ def run_demo(output="out", spp: int = 16, seed: int = 0) -> list[Path]:
     figure, scene, _ = body_figure(RAISED_LEFT_ARM, {"left_arm": 0.8}, retina_spp=spp, seed=seed)
     written.append(save_png(figure, out / "body.png"))
     tqdm.write(f"body: {scene!r}")
+    if balls:
+        from .cannon.cli import cannon_run
+
+        report = cannon_run(out / "cannon", balls, seed=seed, scale=scale)
+        tqdm.write(f"cannon: {report!r}")
+        written += [out / "cannon" / name for name in ("metrics.json", "shots.csv", "frames.csv", "cannon.gif")]
     print("wrote " + ", ".join(str(p) for p in written))
     return written

@@ -123,11 +123,22 @@ def test_bad_input_is_one_line_exit_2(tmp_path, args, needles):
 
 
 def test_demo_writes_the_main_jobs_files(tmp_path):
-    # The README's first command on its embedded defaults (at spp 1): every file it promises,
-    # the npz contract, and pictures that are real images.
+    # The README's first command (at spp 1, the cannon with one ball and networks of the tiny
+    # recipe, made into a fresh cache): every file it promises, the npz contract, and pictures
+    # that are real images; the second run reuses the cached networks.
+    import json
+    import os
+
     out = tmp_path / "out"
-    proc = run_biolab("demo", "-o", out, "--spp", "1", timeout=300)
+    env = {**os.environ, "BIOLAB_CACHE": str(tmp_path / "cache")}
+    args = ("demo", "-o", out, "--spp", "1", "--balls", "1", "--scale", "tiny")
+    proc = run_biolab(*args, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr[-2000:]
+    cached = sorted((tmp_path / "cache").glob("cannon-*/*/model.pt"))
+    assert len(cached) == 2
+    stamp = [p.stat().st_mtime_ns for p in cached]
+    summary = json.loads((out / "cannon" / "metrics.json").read_text())
+    assert summary["shots"] == 1 and (out / "cannon" / "cannon.gif").stat().st_size > 1000
     names = {p.name for p in out.iterdir()}
     from biolab.resources import scenes_dir
 
@@ -141,3 +152,6 @@ def test_demo_writes_the_main_jobs_files(tmp_path):
 
     body = np.asarray(Image.open(out / "body.png"))
     assert body.shape[1] > 1000 and body.std() > 10   # a picture, not a blank canvas
+    proc = run_biolab(*args, env=env, timeout=300)          # resumes: the one shot is done
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert [p.stat().st_mtime_ns for p in cached] == stamp

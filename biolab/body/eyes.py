@@ -46,20 +46,23 @@ def add_eyes(spec: mujoco.MjSpec, ref: Reference, config: BodyConfig) -> None:
     head.add_site(name="head_eyes", pos=list(centre * [1, 1, 0] - head_origin), quat=list(quat),
                   size=[0.004, 0, 0], group=3)
     inertia = 0.4 * EYE_MASS_KG * EYE_RADIUS_M ** 2
-    # Critical damping of the servo, as joint damping (implicit in MuJoCo's Euler integrator).
+    # Critical damping of the servo, as joint damping (implicit in MuJoCo's Euler integrator),
+    # for the globe's own inertia: the joints get no armature (myo_sim's default class gives
+    # every joint 0.01 kg m², 20,000 times the globe's, which made a 20° saccade take seconds).
     damping = 2.0 * np.sqrt(config.eye_kp * inertia)
     to_unit = (lambda d: d) if spec.compiler.degree else np.radians
     for side in SIDES:
         sign = -1.0 if side == "left" else 1.0  # the left eye is on the head's -z (its left)
         body = head.add_body(name=f"eye_{side}", pos=list(centre * [1, 1, sign] - head_origin), quat=list(quat))
         body.explicitinertial = True
+        body.ipos, body.iquat = [0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]   # the globe's centre, on both axes
         body.mass = EYE_MASS_KG
         body.inertia = [inertia] * 3
         for angle, axis, rng in (("theta", (0, 1, 0), EYE_THETA_RANGE), ("phi", (-1, 0, 0), EYE_PHI_RANGE)):
             joint = f"eye_{side}_{angle}"
             body.add_joint(name=joint, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(axis),
                            range=[float(to_unit(rng[0])), float(to_unit(rng[1]))],
-                           limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=[damping, 0, 0])
+                           limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=[damping, 0, 0], armature=0.0)
             spec.add_actuator(name=joint, trntype=mujoco.mjtTrn.mjTRN_JOINT, target=joint,
                               gaintype=mujoco.mjtGain.mjGAIN_FIXED, biastype=mujoco.mjtBias.mjBIAS_AFFINE,
                               gainprm=[config.eye_kp] + [0.0] * 9, biasprm=[0.0, -config.eye_kp] + [0.0] * 8,

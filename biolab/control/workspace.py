@@ -34,19 +34,16 @@ def satisfy_joint_equalities(model: mujoco.MjModel, data: mujoco.MjData) -> None
 
 def in_contact(model: mujoco.MjModel, data: mujoco.MjData, joints) -> bool:
     """Whether any body moved by ``joints`` touches another body (after ``mj_forward``)."""
-    bodies = set(model.jnt_bodyid[np.asarray(joints, dtype=int)].tolist())
-    # A joint moves its body and every body below it in the tree.
-    moved = [b for b in range(model.nbody) if any(_descends(model, b, a) for a in bodies)]
-    geoms = set(np.flatnonzero(np.isin(model.geom_bodyid, moved)).tolist())
-    return any(c.geom1 in geoms or c.geom2 in geoms for c in data.contact[:data.ncon])
-
-
-def _descends(model, body: int, ancestor: int) -> bool:
-    while body > 0:
-        if body == ancestor:
-            return True
-        body = model.body_parentid[body]
-    return False
+    # A joint moves its body and every body below it in the tree; MuJoCo numbers parents
+    # before children, so one pass in body order marks the whole subtree.
+    moved = np.zeros(model.nbody, dtype=bool)
+    moved[model.jnt_bodyid[np.asarray(joints, dtype=int)]] = True
+    parent = model.body_parentid
+    for b in range(1, model.nbody):
+        moved[b] |= moved[parent[b]]
+    if not data.ncon:
+        return False
+    return bool(moved[model.geom_bodyid[data.contact.geom[:data.ncon]]].any())
 
 
 def sample_posture(model: mujoco.MjModel, data: mujoco.MjData, joints, rng: np.random.Generator,

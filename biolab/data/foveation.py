@@ -37,9 +37,11 @@ class SynthConfig:
     layout, layout_params, retina_seed:
         Both eyes' retina.
     scene, variant:
-        The scene (a sphere with id ``target``) and the Mitsuba variant (mode).
+        The scene (a sphere with id ``target``, or ``"body"``: the cannon's ball seen from the
+        seated body, :mod:`biolab.data.body_scene`) and the Mitsuba variant (mode).
     ranges:
-        The randomisation (:class:`~biolab.data.targets.TargetRanges`).
+        The randomisation (:class:`~biolab.data.targets.TargetRanges`); default the scene's
+        (``TargetRanges()``, or :data:`~biolab.data.body_scene.BODY_RANGES` for the body).
     """
 
     seed: int = 0
@@ -51,9 +53,13 @@ class SynthConfig:
     retina_seed: int = 0
     scene: str = DEFAULT_SCENE
     variant: str = "rgb"
-    ranges: TargetRanges = TargetRanges()
+    ranges: TargetRanges | None = None
 
     def __post_init__(self):
+        if self.ranges is None:
+            from .body_scene import BODY_RANGES, BODY_SCENE
+
+            object.__setattr__(self, "ranges", BODY_RANGES if self.scene == BODY_SCENE else TargetRanges())
         check_range("synth", "seed", self.seed, 0, 2**63 - 1, integer=True)
         check_range("synth", "chunk", self.chunk, 1, 1 << 20, integer=True)
         check_range("synth", "batch", self.batch, 2, 1 << 16, integer=True)
@@ -61,7 +67,15 @@ class SynthConfig:
             raise BiolabError(f"synth: chunk={self.chunk} pairs must be a multiple of batch/2={self.batch // 2} "
                               f"(batch={self.batch} views is even: two eyes per pair)")
 
-    def renderer(self) -> PairRenderer:
+    def renderer(self):
+        """The scene's pair renderer: :class:`PairRenderer`, or a
+        :class:`~biolab.data.body_scene.BodyPairRenderer` for ``scene="body"``."""
+        from .body_scene import BODY_SCENE, BodyPairRenderer
+
+        if self.scene == BODY_SCENE:
+            return BodyPairRenderer(batch=self.batch, spp=self.spp, layout=self.layout,
+                                    layout_params=self.layout_params, retina_seed=self.retina_seed,
+                                    variant=self.variant)
         return PairRenderer(batch=self.batch, spp=self.spp, layout=self.layout, layout_params=self.layout_params,
                             retina_seed=self.retina_seed, scene=self.scene, variant=self.variant)
 
@@ -96,7 +110,8 @@ def make_chunk(cfg: SynthConfig, renderer: PairRenderer, k: int, rows: int | Non
     the first rows of the full one.
     """
     rng = np.random.default_rng([cfg.seed, k])
-    s = sample_targets(rng, cfg.chunk, cfg.ranges)
+    shared = renderer.pairs_per_call if getattr(renderer, "shared_target", False) else 1
+    s = sample_targets(rng, cfg.chunk, cfg.ranges, share=shared)
     seeds = rng.integers(0, 2**32, size=cfg.chunk // renderer.pairs_per_call)
     colors = rng.integers(0, len(cfg.ranges.colors), size=len(seeds))
     m = cfg.chunk if rows is None else rows

@@ -97,9 +97,22 @@ def code_version() -> str:
 
 
 def scene_digest(scene) -> tuple[str, str]:
-    """(name or path, sha256 of the XML) of a scene given by name or path."""
+    """(name or path, sha256 of the XML) of a scene given by name or path.
+
+    The body scene (``"body"``) has no XML: its digest is that of the body's and the bridge's
+    defaults, which make it.
+    """
     from ..resources import scene_path
 
+    if scene == "body":
+        import json
+        from dataclasses import asdict
+
+        from ..body.defaults import MYO_MODEL, BodyConfig
+        from ..bridge.scene import DEFAULTS
+
+        recipe = json.dumps([MYO_MODEL, asdict(BodyConfig()), DEFAULTS], sort_keys=True, default=str)
+        return scene, hashlib.sha256(recipe.encode()).hexdigest()
     path = Path(scene)
     if not path.suffix and not path.exists():
         path = scene_path(str(scene))

@@ -174,7 +174,7 @@ def _perpendicular_basis(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def sample_targets(rng: np.random.Generator, n: int, ranges: TargetRanges = TargetRanges(),
-                   exclude_radius: tuple[float, float] | None = None) -> dict[str, np.ndarray]:
+                   exclude_radius: tuple[float, float] | None = None, share: int = 1) -> dict[str, np.ndarray]:
     """Draw ``n`` targets and both eyes' initial gazes (see the module docstring).
 
     Parameters
@@ -187,6 +187,10 @@ def sample_targets(rng: np.random.Generator, n: int, ranges: TargetRanges = Targ
         The randomisation.
     exclude_radius:
         Radii in this open interval are redrawn (evaluation: sizes never seen in training).
+    share:
+        Consecutive pairs that share one target (and radius): a scene that cannot move its
+        target within a render call (the body scene) draws one per call; the gazes stay
+        independent.
 
     Returns
     -------
@@ -195,19 +199,24 @@ def sample_targets(rng: np.random.Generator, n: int, ranges: TargetRanges = Targ
         (θ, φ) per eye (deg), ``label`` (n, 2, 2) (Δθ, Δφ) per eye (deg), ``eccentricity``
         (n, 2) ψ per eye (deg).
     """
-    radius = rng.uniform(*ranges.radius_m, size=n)
+    share = check_range("targets", "share", share, 1, max(1, n), integer=True)
+    if n % share:
+        raise BiolabError(f"targets: n={n} pairs must be a multiple of share={share}")
+    targets = n // share
+    radius = rng.uniform(*ranges.radius_m, size=targets)
     if exclude_radius is not None:
         lo, hi = exclude_radius
         outside = [r for r in ((ranges.radius_m[0], lo), (hi, ranges.radius_m[1])) if r[1] > r[0]]
         if not outside:
             raise BiolabError(f"the radius range {ranges.radius_m} lies inside the excluded {exclude_radius}")
         widths = np.array([b - a for a, b in outside])
-        pick = rng.choice(len(outside), size=n, p=widths / widths.sum())
-        u = rng.uniform(size=n)
+        pick = rng.choice(len(outside), size=targets, p=widths / widths.sum())
+        u = rng.uniform(size=targets)
         radius = np.array([outside[k][0] + ui * (outside[k][1] - outside[k][0]) for k, ui in zip(pick, u)])
-    dist = rng.uniform(*ranges.distance_m, size=n)
-    target = dist[:, None] * direction(rng.uniform(*ranges.azimuth_deg, size=n),
-                                       rng.uniform(*ranges.elevation_deg, size=n))
+    dist = rng.uniform(*ranges.distance_m, size=targets)
+    target = dist[:, None] * direction(rng.uniform(*ranges.azimuth_deg, size=targets),
+                                       rng.uniform(*ranges.elevation_deg, size=targets))
+    radius, target = np.repeat(radius, share), np.repeat(target, share, axis=0)
     w = unit(target[:, None, :] - EYE_POSITIONS[None])           # (n, 2, 3) eye → target
     a, b = _perpendicular_basis(w)
     gaze = np.empty((n, 2, 2))

@@ -1,0 +1,76 @@
+"""``biolab run cannon``: the command line of :mod:`biolab.cannon`."""
+
+from __future__ import annotations
+
+#: Balls and recorded shots of ``biolab run cannon`` (and of the main job).
+DEFAULT_BALLS = 10
+DEFAULT_VIDEO = (0,)
+
+
+def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
+               passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
+               int8: bool = True, scale: str = "default", progress: bool = True):
+    """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
+
+    ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
+    of ``scale``. Returns the :class:`~biolab.cannon.run.CannonReport`.
+    """
+    from ..errors import BiolabError
+    from ..train import load_model
+    from .loop import DEFAULTS, CannonLoop, check_models
+    from .models import default_models
+    from .run import run_cannon
+
+    if (left is None) != (right is None):
+        raise BiolabError("cannon: give both --left and --right model files, or neither (the cached defaults)")
+    if left is None:
+        left, right = default_models(scale, progress=progress)
+    models = [load_model(left), load_model(right)]
+    check_models(*models)
+    loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8,
+                      vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"])
+    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=(left, right))
+
+
+def cmd_run_cannon(args) -> None:
+    import sys
+
+    from ..errors import BiolabError
+
+    try:
+        video = tuple(int(v) for v in args.video.split(",")) if args.video.strip() else ()
+    except ValueError:
+        raise BiolabError(f"--video {args.video!r} must be shot numbers separated by commas, e.g. 0,3") from None
+    try:
+        report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
+                            passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
+                            scale=args.scale)
+    except KeyboardInterrupt:
+        print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
+        raise
+    print(repr(report))
+    print(f"wrote {args.output}/metrics.json, shots.csv, frames.csv" + (", cannon.gif" if video else ""))
+
+
+def add_commands(sub) -> None:
+    """Add ``run cannon`` to the ``biolab`` parser."""
+    from .loop import DEFAULTS
+    from .models import SCALES
+
+    run = sub.add_parser("run", help="run a sensorimotor task").add_subparsers(dest="task", required=True)
+    p = run.add_parser("cannon", help="balls shot at the seated human: seen, foveated, intercepted")
+    p.add_argument("-o", "--output", default="out/cannon", help="run folder (default out/cannon); a rerun resumes")
+    p.add_argument("--balls", type=int, default=DEFAULT_BALLS, help=f"shots in total (default {DEFAULT_BALLS})")
+    p.add_argument("--left", metavar="MODEL", help="left-eye foveation model (default: the cached defaults, "
+                                                  "made on first use)")
+    p.add_argument("--right", metavar="MODEL", help="right-eye foveation model")
+    p.add_argument("--seed", type=int, default=0, help="run seed: shot k comes from (seed, k)")
+    p.add_argument("--video", default="0", metavar="K[,K…]",
+                   help="shots recorded into cannon.gif (default 0; empty: none)")
+    p.add_argument("--passive", action="store_true", help="the baseline: no limb moves")
+    p.add_argument("--scale", default="default", choices=tuple(SCALES),
+                   help="recipe of the cached default models (tiny: seconds to make, for tests; they do not foveate)")
+    p.add_argument("--vision-hz", type=float, help=f"vision frames per second (default {DEFAULTS['vision_hz']:g})")
+    p.add_argument("--spp", type=int, help=f"samples per photoreceptor (default {DEFAULTS['spp']})")
+    p.add_argument("--float32", action="store_true", help="float32 networks instead of the int8 fast path")
+    p.set_defaults(func=cmd_run_cannon)

@@ -1,0 +1,418 @@
+"""The sensorimotor loop: the cannon fires, the retinas see, the networks decide, the muscles act.
+
+One shot (:meth:`CannonLoop.shoot`)
+-----------------------------------
+The body starts seated and ready, eyes ahead: the neck at its tone, both arms in the catching
+posture :data:`READY_DEG` (elbows bent, hands before the chest), each limb's muscles at the
+activations that hold its posture against gravity (one static optimisation per limb, made
+once: a hanging arm would start every reach from the shoulder's elevation singularity, a metre
+below the balls). The cannon fires shot ``k``
+(:func:`biolab.cannon.shots.draw_shot`). Physics runs at MuJoCo's 2 ms step; every
+``1 / vision_hz`` seconds (default 50 Hz: every 10 steps) a *vision frame*:
+
+1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
+   retinas render their ONVs from it;
+2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
+3. the two lines of sight through the networks' ball directions are triangulated and the
+   ballistic tracker is refitted (:mod:`biolab.cannon.perception`);
+4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point; the
+   limb's end effector follows a minimum-jerk path there, timed to arrive with the ball, which
+   is re-planned when the aim point moves by more than :data:`REPLAN_M`.
+
+Between frames the chosen limb's muscles get the motor teacher's activations
+(:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
+``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
+keep them are recomputed each step from the activation dynamics: holding the controls instead
+would drive the activations past the solution). The teacher's 4-14 ms per solve is what limits
+the loop's speed;
+the other limbs keep their holding activations; the neck holds its tone. The human never reads the ball's state: the
+ONVs are its only input.
+
+The shot ends when the ball touches anything of the body or the floor, or has flown
+``flight_time + after_s`` seconds. It is **intercepted** when what it touched is the limb the
+loop sent for it; a ball that drops onto a resting thigh is not (``touched`` records it).
+``passive=True`` runs the same shots with no limb moving: the rate at which balls touch the
+limb they were aimed at anyway, the baseline of what the loop buys.
+
+What is measured (:class:`ShotResult`, per vision frame :class:`FrameLog`): the outcome and the
+part touched; foveation error of each eye (the angle between its gaze and its true line of
+sight to the ball); saccade latency (launch until both eyes are within
+:data:`FOVEATED_DEG` of the ball); head lag (angle between the head's forward axis and the mean
+gaze); the aim point's error against the ball's true position when it got there; effort (mean
+activation of every muscle).
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import asdict, dataclass, field
+
+import mujoco
+import numpy as np
+
+from ..errors import BiolabError, check_range
+from .intercept import plan, workspaces
+from .perception import BallTracker, Foveation, OracleFoveation, sight_lines, triangulate
+from .shots import FLIGHT_TIME_S, Shot, draw_shot
+
+#: Defaults of the loop, in one place.
+DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5)
+#: The arms' ready posture (joint angles, degrees); the legs stay seated.
+READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
+             "shoulder_elv_r": 35.0, "elv_angle_r": 60.0, "elbow_flexion_r": 95.0}
+#: Wall-time stages of the loop (``ShotResult.stages``, seconds): physics steps without a
+#: teacher solve, the bridge's pose sync, both retinas' render, the foveation networks, tracking
+#: and planning (with the frame log), and the motor teacher's solves (each with its physics step).
+STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "motor")
+#: Parts whose touch intercepts the ball.
+LIMB_PARTS = ("left_arm", "right_arm", "left_leg", "right_leg")
+#: Aim-point change (m) that re-plans the limb's path.
+REPLAN_M = 0.02
+#: The limb's path ends this long before the ball's predicted arrival, so it waits for the ball
+#: (a path timed to the instant is late by the muscles' lag).
+ARRIVE_EARLY_S = 0.1
+#: The aim point is frozen this long before the ball's predicted arrival: the prediction beyond
+#: ``MIN_LEAD_S`` would otherwise move the aim behind the ball as it arrives.
+FREEZE_S = 0.15
+#: Foveation error (deg) below which an eye counts as on the ball (saccade latency).
+FOVEATED_DEG = 5.0
+
+
+@dataclass
+class FrameLog:
+    """One vision frame of a shot: time (s since launch), each eye's foveation error and the
+    networks' rotation (deg), head lag (deg), whether the triangulation counted, the chosen limb."""
+
+    shot: int
+    time: float
+    error_left: float
+    error_right: float
+    delta_left: tuple
+    delta_right: tuple
+    head_lag: float
+    triangulated: bool
+    limb: str
+
+
+@dataclass
+class ShotResult:
+    """The outcome of one shot (module docstring)."""
+
+    index: int
+    aim: str
+    speed: float
+    flight_time: float
+    intercepted: bool
+    touched: str
+    touch_time: float
+    limb: str
+    plan_time: float
+    aim_error: float
+    closest: float
+    saccade_latency: float
+    foveation_error: float
+    head_lag: float
+    effort: float
+    sim_time: float
+    wall_time: float
+    stages: dict = field(default_factory=dict, repr=False)
+    frames: list = field(default_factory=list, repr=False)
+
+    def row(self) -> dict:
+        """The CSV row (everything but the frames; stages as ``stage_<name>`` seconds)."""
+        d = asdict(self)
+        d.pop("frames")
+        for name, seconds in d.pop("stages").items():
+            d[f"stage_{name}"] = seconds
+        return d
+
+
+class CannonLoop:
+    """The seated human, its eyes and networks, and the cannon: :meth:`shoot` one ball, or
+    :meth:`run` many (:mod:`biolab.cannon.run`).
+
+    Parameters
+    ----------
+    left, right:
+        The foveation models of each eye (:func:`biolab.train.load_model`), trained on the body
+        scene (``biolab synth foveation --scene body``); both None: perfect eyes
+        (:class:`~biolab.cannon.perception.OracleFoveation`), the motor side's baseline.
+    seed:
+        The run's seed: shot ``k`` comes from ``(seed, k)``, its render seeds too.
+    vision_hz:
+        Vision frames per simulated second, in [10, 250] (a whole number of 2 ms steps).
+    spp:
+        Samples per photoreceptor of the retinas.
+    int8:
+        The foveation DNNs' int8 fast path (:class:`biolab.nets.QuantizedVisionStack`).
+    flight_time_s:
+        Flight-time range of the shots, seconds.
+    after_s:
+        How long a shot lasts past the ball's planned arrival before it counts as missed.
+    motor_steps:
+        Physics steps per motor-teacher solve, in [1, 50] (5: a 100 Hz motor loop).
+    passive:
+        Move no limb (the baseline; module docstring).
+    body:
+        A :class:`biolab.body.Body` to use (default: ``build_body()``).
+    """
+
+    def __init__(self, left, right, seed: int = 0, vision_hz: float = DEFAULTS["vision_hz"],
+                 spp: int = DEFAULTS["spp"], int8: bool = DEFAULTS["int8"],
+                 flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
+                 motor_steps: int = DEFAULTS["motor_steps"], passive: bool = False, body=None):
+        from ..body import build_body
+        from ..bridge import BodyScene
+        from ..control import Teacher
+
+        self.seed = check_range("cannon", "seed", seed, 0, 2**63 - 1, integer=True)
+        self.body = body = build_body() if body is None else body
+        m = body.model
+        hz = check_range("cannon", "vision_hz", vision_hz, 10, 250)
+        self.every = int(round(1.0 / (hz * m.opt.timestep)))
+        self.vision_hz = 1.0 / (self.every * m.opt.timestep)
+        self.spp = check_range("cannon", "spp", spp, 1, 1024, integer=True)
+        self.flight_time_s = tuple(float(v) for v in flight_time_s)
+        self.after_s = check_range("cannon", "after_s", after_s, 0, 10)
+        self.motor_steps = check_range("cannon", "motor_steps", motor_steps, 1, 50, integer=True)
+        self.passive = bool(passive)
+        if (left is None) != (right is None):
+            raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
+        self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
+        self.eye_params = eye_params(left)
+        self.tone = body.neck_tone()
+        self.neck = body.group("neck").actuators
+        self.workspaces = workspaces(body, seed)
+        self.ready_qpos = self._ready_qpos()
+        self.teachers, self.hold = {}, {}
+        for name in LIMB_PARTS:
+            g = body.group(name)
+            teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
+                              rest=self.ready_qpos[m.jnt_qposadr[g.joints]].copy())
+            self._start()
+            mujoco.mj_forward(m, body.data)
+            self.hold[name] = teacher.command(body.data, body.data.site_xpos[g.end_effector_site].copy()).solution.activation
+            self.teachers[name] = teacher
+        self.scene = BodyScene(m, body.data, body.geom_parts)
+        self.parts = np.asarray(body.geom_parts, dtype=object)
+        self.muscles = body.muscles
+        self.recorder = None        # a callable(loop, shot, time) per vision frame (the video)
+
+    @property
+    def config(self) -> dict:
+        """What a run's results depend on (stored with them; a resumed run must match)."""
+        return {"seed": self.seed, "vision_hz": self.vision_hz, "spp": self.spp, "int8": self.foveation.int8,
+                "eyes": type(self.foveation).__name__,
+                "flight_time_s": list(self.flight_time_s), "after_s": self.after_s,
+                "motor_steps": self.motor_steps, "passive": self.passive}
+
+    def draw(self, index: int) -> Shot:
+        """Shot ``index`` of this run."""
+        return draw_shot(self.body, self.seed, index, self.flight_time_s)
+
+    def _ready_qpos(self) -> np.ndarray:
+        from ..control.workspace import satisfy_joint_equalities
+
+        body, m, d = self.body, self.body.model, self.body.data
+        body.reset()
+        for name, deg in READY_DEG.items():
+            d.qpos[m.jnt_qposadr[m.joint(name).id]] = np.radians(deg)
+        satisfy_joint_equalities(m, d)
+        return d.qpos.copy()
+
+    def _start(self) -> None:
+        """The ready state: posture, neck tone, and (once computed) the limbs' holding activations."""
+        body, m, d = self.body, self.body.model, self.body.data
+        body.reset()
+        d.qpos[:] = self.ready_qpos
+        d.act[m.actuator_actadr[self.neck]] = self.tone
+        d.ctrl[self.neck] = self.tone
+        for name, act in getattr(self, "hold", {}).items():
+            g = body.group(name).actuators
+            d.act[m.actuator_actadr[g]] = act
+            d.ctrl[g] = act
+        mujoco.mj_forward(m, d)
+
+    def _touch(self, ball_geom: int) -> str | None:
+        d = self.body.data
+        if not d.ncon:
+            return None
+        pairs = d.contact.geom[:d.ncon]
+        rows = np.flatnonzero((pairs == ball_geom).any(axis=1))
+        if not len(rows):
+            return None
+        parts = [self.parts[int(g)] for g in pairs[rows].ravel() if g != ball_geom]
+        return next((p for p in parts if p in LIMB_PARTS), parts[0] if parts else None)
+
+    def shoot(self, shot: Shot | int) -> ShotResult:
+        """Fire one shot and run the loop until it is intercepted or missed (module docstring)."""
+        shot = self.draw(shot) if isinstance(shot, (int, np.integer)) else shot
+        body, m, d = self.body, self.body.model, self.body.data
+        self._start()
+        ball = body.cannon.fire(shot.speed, direction=shot.velocity)
+        f = _Flight(shot, ball, d.time, ball.position(d), BallTracker(m.opt.gravity), body.head_pose()[1, 3],
+                    np.random.default_rng([self.seed, shot.index, 0xE1E5]))
+        horizon = shot.flight_time + self.after_s
+        wall = _time.perf_counter()
+        while d.time - f.t_launch < horizon:
+            if f.steps % self.every == 0:
+                self._vision_frame(f)
+            self._physics_step(f)
+            part = self._touch(ball.geom)
+            if part is not None:
+                f.touched, f.touch_time = part, d.time - f.t_launch
+                break
+        return self._result(f, _time.perf_counter() - wall)
+
+    def _vision_frame(self, f: "_Flight") -> None:
+        """Retinas → networks → eyes, tracker and plan (module docstring, steps 1-4)."""
+        from ..control import MinimumJerk
+
+        body, d, clock = self.body, self.body.data, _time.perf_counter
+        t = d.time - f.t_launch
+        tic = clock()
+        eyes = body.eyes(**self.eye_params)
+        self.scene.sync()
+        tac = clock()
+        onv = self.scene.renderer(eyes, self.spp).render(seed=int(f.rng.integers(2**31))).onv
+        toc = clock()
+        delta = self.foveation(onv)
+        f.stages["vision_dnns"] += clock() - toc
+        f.stages["bridge"] += tac - tic
+        f.stages["render"] += toc - tac
+        tic = clock()
+        origins, directions = sight_lines(eyes, delta)
+        hit = triangulate(origins, directions)
+        if hit is not None:
+            f.tracker.add(t, hit[0], origins.mean(axis=0))
+        Foveation.command_eyes(body, delta)
+        frozen = f.aim is not None and f.aim.time - t < FREEZE_S
+        if f.tracker.ready and not self.passive and not frozen:
+            p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
+            if p is not None:
+                if f.limb is None:
+                    f.limb, f.plan_time = p.complex, t
+                    start = d.site_xpos[body.group(f.limb).end_effector_site].copy()
+                elif np.linalg.norm(p.point - f.path.goal) > REPLAN_M:
+                    start = f.path.at(t - f.path_t0)[0]
+                else:
+                    start = None
+                if start is not None:
+                    f.path = MinimumJerk(start, p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1))
+                    f.path_t0 = t
+                f.aim = p
+        f.frames.append(self._log(f, t, eyes, delta, hit is not None))
+        f.stages["tracking"] += clock() - tic
+        if self.recorder is not None:
+            self.recorder(self, f.shot, t, onv)
+
+    def _physics_step(self, f: "_Flight") -> None:
+        """One 2 ms step: the teacher's solve, the held activations, or no limb control at all."""
+        from ..control.muscles import ctrl_for_activation
+
+        m, d, clock = self.body.model, self.body.data, _time.perf_counter
+        tic = clock()
+        d.ctrl[self.neck] = self.tone
+        if f.limb is None:
+            mujoco.mj_step(m, d)
+            f.stages["physics"] += clock() - tic
+        elif f.steps % self.motor_steps == 0:
+            f.desired = self.teachers[f.limb].step(d, *f.path.at(d.time - f.t_launch - f.path_t0)).solution.activation
+            f.stages["motor"] += clock() - tic
+        else:
+            muscles = self.teachers[f.limb].actuators
+            mujoco.mj_step1(m, d)
+            d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
+            mujoco.mj_step2(m, d)
+            f.stages["physics"] += clock() - tic
+        f.steps += 1
+        f.effort.append(float(d.act[m.actuator_actadr[self.muscles]].mean()))
+        if f.limb is not None:
+            site = self.body.group(f.limb).end_effector_site
+            f.closest = min(f.closest, float(np.linalg.norm(d.site_xpos[site] - d.xpos[f.ball.body])))
+
+    def _result(self, f: "_Flight", wall: float) -> ShotResult:
+        m, d, shot = self.body.model, self.body.data, f.shot
+        aim_error = np.nan
+        if f.aim is not None:
+            # where the ball truly was at the aim time: its drag-free flight from the launch
+            dt = f.aim.time
+            true = f.launch + shot.velocity * dt + 0.5 * m.opt.gravity * dt ** 2
+            aim_error = float(np.linalg.norm(f.aim.point - true))
+        errors = np.array([[x.error_left, x.error_right] for x in f.frames])
+        on = np.flatnonzero((errors < FOVEATED_DEG).all(axis=1))
+        latency = float(f.frames[on[0]].time) if len(on) else np.nan
+        after = errors[on[0]:] if len(on) else errors
+        intercepted = (f.touched == shot.aim) if self.passive else (f.limb is not None and f.touched == f.limb)
+        return ShotResult(
+            index=shot.index, aim=shot.aim, speed=shot.speed, flight_time=shot.flight_time,
+            intercepted=bool(intercepted), touched=f.touched or "nothing", touch_time=f.touch_time,
+            limb=f.limb or "", plan_time=f.plan_time, aim_error=aim_error, closest=f.closest,
+            saccade_latency=latency, foveation_error=float(np.median(after)),
+            head_lag=float(np.mean([x.head_lag for x in f.frames])), effort=float(np.mean(f.effort)),
+            sim_time=float(d.time - f.t_launch), wall_time=wall, stages=dict(f.stages), frames=f.frames)
+
+    def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool) -> FrameLog:
+        from ..eye import gaze_direction
+
+        position = self.body.data.xpos[f.ball.body]
+        errors, gazes = [], []
+        for eye in eyes:
+            head = np.asarray(eye.head, dtype=float)
+            origin = head[:3, :3] @ np.asarray(eye.position, float) + head[:3, 3]
+            gaze = head[:3, :3] @ gaze_direction(eye.theta, eye.phi)
+            gazes.append(gaze)
+            errors.append(_angle(gaze, position - origin))
+        lag = _angle(self.body.head_pose()[:3, 2], gazes[0] + gazes[1])
+        return FrameLog(f.shot.index, float(t), errors[0], errors[1], tuple(np.round(delta[0], 3)),
+                        tuple(np.round(delta[1], 3)), lag, bool(triangulated), f.limb or "")
+
+
+@dataclass
+class _Flight:
+    """The state of one shot in flight (what :meth:`CannonLoop.shoot`'s steps share)."""
+
+    shot: Shot
+    ball: object
+    t_launch: float
+    launch: np.ndarray
+    tracker: BallTracker
+    eyes_y: float
+    rng: np.random.Generator
+    limb: str | None = None
+    path: object = None
+    path_t0: float = 0.0
+    plan_time: float = np.nan
+    aim: object = None
+    desired: np.ndarray | None = None
+    steps: int = 0
+    touched: str = ""
+    touch_time: float = np.nan
+    closest: float = np.inf
+    frames: list = field(default_factory=list)
+    effort: list = field(default_factory=list)
+    stages: dict = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two vectors, degrees (atan2: exact near 0)."""
+    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
+
+
+def eye_params(model) -> dict:
+    """The retina a foveation model was trained on (``body.eyes(**eye_params(model))``); {} for None."""
+    if model is None:
+        return {}
+    attrs = (getattr(model, "meta", None) or {}).get("dataset_attrs", {})
+    if not attrs:
+        return {}
+    return {"layout": attrs["layout"], "layout_params": dict(attrs["layout_params"]), "seed": attrs["seeds"]["retina"]}
+
+
+def check_models(left, right) -> None:
+    """Refuse foveation models trained on another scene than the body's, in one line."""
+    for side, model in (("left", left), ("right", right)):
+        scene = (getattr(model, "meta", None) or {}).get("dataset_attrs", {}).get("scene")
+        if scene != "body":
+            raise BiolabError(f"cannon: the {side} foveation model was trained on the {scene!r} scene; the "
+                              "cannon needs networks trained on the body scene (biolab synth foveation --scene body)")

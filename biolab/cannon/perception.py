@@ -1,0 +1,199 @@
+"""What the human knows of the ball: only what its two retinas and their foveation DNNs say.
+
+Each vision frame the two foveation networks turn the left and right ONVs into (Δθ, Δφ), the
+rotation that would foveate the ball from each eye's current gaze. Three things follow:
+
+* **Saccades and pursuit** (:meth:`Foveation.command_eyes`): each eye's position servo is sent to
+  its current angles plus the network's rotation (clipped to the joint range). A far target
+  makes a saccade; a moving one, re-foveated every frame, is pursued.
+* **Where the ball is** (:func:`triangulate`): the lines of sight *through the estimated ball
+  directions* (gaze plus the network's rotation) of both eyes, and the midpoint of their
+  closest approach. Vergence is the only depth cue, so depth errors grow as distance² over the
+  63 mm baseline (1° at 2 m is about 1 m of depth, at 0.5 m about 7 cm).
+* **Where it will be** (:class:`BallTracker`): a weighted least-squares drag-free parabola
+  (gravity known) through the frame's estimates, weighted by 1/distance⁴ so that the near,
+  precise estimates dominate.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import BiolabError
+
+#: Largest gap between the two lines of sight (m) for a triangulation to count.
+MAX_SKEW_M = 0.08
+#: Nearest and farthest triangulated distances (m) kept.
+DEPTH_RANGE_M = (0.1, 6.0)
+#: Estimates the tracker needs before it predicts.
+MIN_ESTIMATES = 4
+
+
+class Foveation:
+    """Both eyes' foveation networks, run together every vision frame.
+
+    Parameters
+    ----------
+    left, right:
+        Loaded foveation models (:func:`biolab.train.load_model`: raw ONVs → (Δθ, Δφ) degrees).
+    int8:
+        Run them through :class:`biolab.nets.QuantizedVisionStack` (the control step's fast path,
+        one int8 product per eye); ``False``: a float32 :class:`biolab.nets.VisionStack`.
+    """
+
+    def __init__(self, left, right, int8: bool = True):
+        from ..nets import QuantizedVisionStack, VisionStack
+
+        self.int8 = bool(int8)
+        self.stack = QuantizedVisionStack([left, right], [0, 1]) if int8 else VisionStack([left, right])
+
+    def __call__(self, onv: np.ndarray) -> np.ndarray:
+        """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees."""
+        import torch
+
+        onv = np.asarray(onv, dtype=np.float32)
+        if onv.ndim != 2 or onv.shape[0] != 2:
+            raise BiolabError(f"foveation expects both eyes' ONVs shaped (2, F), got {onv.shape}")
+        with torch.no_grad():
+            out = self.stack(torch.from_numpy(np.ascontiguousarray(onv[:, None, :])))
+        return np.stack([o[0].numpy() for o in out]).astype(float)
+
+    @staticmethod
+    def command_eyes(body, delta: np.ndarray) -> np.ndarray:
+        """Send each eye's servo to its current angles plus ``delta`` (2, 2) degrees, within its
+        joint range; returns the commanded (2, 2) (θ, φ) degrees."""
+        m, d = body.model, body.data
+        out = np.empty((2, 2))
+        for e, side in enumerate(("left", "right")):
+            for a, angle in enumerate(("theta", "phi")):
+                j = body.eye_joints[(side, angle)]
+                lo, hi = m.jnt_range[j]
+                goal = np.clip(d.qpos[m.jnt_qposadr[j]] + np.radians(delta[e, a]), lo, hi)
+                d.ctrl[body.eye_actuators[(side, angle)]] = goal
+                out[e, a] = np.degrees(goal)
+        return out
+
+
+class OracleFoveation:
+    """Perfect eyes: the exact (Δθ, Δφ) onto the ball in flight, read from the simulation.
+
+    Not a perception model: the loop's diagnostic baseline. With it the interception rate
+    measures the motor side alone (tracking, the rule, the teacher), so a run with the networks
+    shows what perception costs. Same call as :class:`Foveation`.
+
+    Parameters
+    ----------
+    body:
+        The loop's :class:`biolab.body.Body` (the ball in flight is the cannon's ball with contacts).
+    """
+
+    int8 = False
+
+    def __init__(self, body):
+        self.body = body
+
+    def __call__(self, onv: np.ndarray) -> np.ndarray:
+        m, d = self.body.model, self.body.data
+        flying = [b for b in self.body.cannon.balls if m.geom_contype[b.geom]]
+        if not flying:
+            return np.zeros((2, 2))
+        target = d.xpos[flying[0].body]
+        out = np.empty((2, 2))
+        for e, eye in enumerate(self.body.eyes()):
+            theta, phi = eye.angles_to(target)
+            out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
+        return out
+
+    command_eyes = staticmethod(Foveation.command_eyes)
+
+
+def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World origins (2, 3) and unit directions (2, 3) of both eyes' lines of sight to the ball.
+
+    ``eyes`` are the (left, right) :class:`biolab.eye.Eye` of the body now; ``delta`` (2, 2) the
+    networks' (Δθ, Δφ): the ball's direction is the gaze the eye would take after the saccade.
+    """
+    from ..eye import gaze_direction
+
+    origins, directions = np.empty((2, 3)), np.empty((2, 3))
+    for e, eye in enumerate(eyes):
+        head = np.asarray(eye.head, dtype=float)
+        origins[e] = head[:3, :3] @ np.asarray(eye.position, float) + head[:3, 3]
+        directions[e] = head[:3, :3] @ gaze_direction(eye.theta + delta[e, 0], eye.phi + delta[e, 1])
+    return origins, directions
+
+
+def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The midpoint of the closest approach of two lines of sight and their gap (m).
+
+    Returns None when the lines are parallel, meet behind the eyes or farther than
+    :data:`DEPTH_RANGE_M`, or pass farther apart than :data:`MAX_SKEW_M` (the eyes disagree on
+    what they look at).
+    """
+    p, q = origins
+    u, v = directions
+    w = p - q
+    b = u @ v
+    denom = 1.0 - b * b
+    if denom < 1e-10:
+        return None
+    s = (b * (v @ w) - (u @ w)) / denom
+    t = ((v @ w) - b * (u @ w)) / denom
+    lo, hi = DEPTH_RANGE_M
+    if not (lo <= s <= hi and lo <= t <= hi):
+        return None
+    a, c = p + s * u, q + t * v
+    gap = float(np.linalg.norm(a - c))
+    if gap > MAX_SKEW_M:
+        return None
+    return 0.5 * (a + c), gap
+
+
+class BallTracker:
+    """Fits the ball's drag-free flight to its triangulated positions (module docstring).
+
+    Parameters
+    ----------
+    gravity:
+        World gravity (m/s²), known to the human.
+    """
+
+    def __init__(self, gravity):
+        self.gravity = np.asarray(gravity, dtype=float)
+        self.times: list[float] = []
+        self.points: list[np.ndarray] = []
+        self.weights: list[float] = []
+        self._fit = None
+
+    def add(self, time: float, point: np.ndarray, viewer: np.ndarray) -> None:
+        """An estimate of the ball at ``time`` seen from ``viewer`` (the eyes' midpoint, m)."""
+        distance = max(float(np.linalg.norm(point - viewer)), 0.2)
+        self.times.append(float(time))
+        self.points.append(np.asarray(point, float))
+        self.weights.append(distance ** -4)
+        self._fit = None
+
+    @property
+    def ready(self) -> bool:
+        return len(self.times) >= MIN_ESTIMATES
+
+    def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
+        """(t0, p0, v0): position and velocity at the latest estimate's time t0."""
+        if not self.ready:
+            raise BiolabError(f"ball tracker: {len(self.times)} estimates; it needs {MIN_ESTIMATES}")
+        if self._fit is None:
+            t = np.array(self.times)
+            t0 = t[-1]
+            dt = t - t0
+            y = np.array(self.points) - 0.5 * dt[:, None] ** 2 * self.gravity
+            w = np.sqrt(np.array(self.weights) / max(self.weights))
+            A = np.stack([np.ones_like(dt), dt], axis=1) * w[:, None]
+            coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
+            self._fit = (t0, coef[0], coef[1])
+        return self._fit
+
+    def predict(self, times) -> np.ndarray:
+        """Predicted positions (n, 3) at ``times`` (s, same clock as :meth:`add`)."""
+        t0, p0, v0 = self.fit()
+        dt = np.asarray(times, dtype=float)[:, None] - t0
+        return p0 + v0 * dt + 0.5 * self.gravity * dt ** 2

@@ -1,0 +1,210 @@
+"""The cannon loop: its geometry against closed forms, the shots against MuJoCo's flight, the
+interception with perfect eyes, the run's files, resume, video and the model cache, on small
+configurations of the real code path (a 288-photoreceptor retina, tiny networks)."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from biolab.errors import BiolabError
+
+SMALL = {"rings": 12, "angles": 24}
+TINY_RECIPE = {"synth": {"n": 32, "seed": 1, "spp": 1, "batch": 8, "chunk": 16, "scene": "body",
+                         "layout_params": SMALL},
+               "train": {"epochs": 1, "batch": 16, "lr": 1e-3, "lr_decay": 0.0, "seed": 0, "patience": 10,
+                         "net": {"hidden": [16, 8]}}}
+
+
+@pytest.fixture(scope="module")
+def body():
+    from biolab.body import build_body
+
+    return build_body()
+
+
+@pytest.fixture(scope="module")
+def tiny_models(tmp_path_factory):
+    """Tiny left/right foveation models trained on a body-scene dataset through the main job's cache."""
+    from biolab.cannon.models import default_models
+
+    return default_models(TINY_RECIPE, root=tmp_path_factory.mktemp("cache"), progress=False)
+
+
+def test_triangulate_closed_form():
+    from biolab.cannon import triangulate
+
+    target = np.array([0.2, -1.0, 1.1])
+    origins = np.array([[0.03, 0.0, 1.2], [-0.03, 0.0, 1.2]])
+    directions = (target - origins) / np.linalg.norm(target - origins, axis=1, keepdims=True)
+    point, gap = triangulate(origins, directions)
+    assert np.allclose(point, target, atol=1e-9) and gap < 1e-9
+    # skew lines 20 cm apart disagree; parallel ones and lines meeting behind the eyes give nothing
+    apart = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2]])
+    assert triangulate(apart, np.array([[0.0, 1.0, 0.0], [np.sqrt(0.5), np.sqrt(0.5), 0.0]])) is None
+    assert triangulate(apart, np.array([[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]])) is None
+    assert triangulate(origins, -directions) is None
+
+
+def test_tracker_recovers_a_parabola_and_weights_near_estimates():
+    from biolab.cannon import BallTracker
+
+    g = np.array([0, 0, -9.81])
+    p0, v0 = np.array([0.0, -2.4, 1.3]), np.array([0.1, 2.5, 3.0])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    tracker = BallTracker(g)
+    with pytest.raises(BiolabError, match="needs"):
+        tracker.fit()
+    for t in np.arange(0, 0.5, 0.02):
+        tracker.add(t, flight(t), np.array([0, 0.1, 1.2]))
+    assert np.allclose(tracker.predict([0.8, 0.9]), [flight(0.8), flight(0.9)], atol=1e-9)
+    # a far outlier barely moves the fit when the near estimates agree
+    tracker.add(0.5, flight(0.5) + [0, -1.0, 0], np.array([0, 5.0, 1.2]))
+    assert np.linalg.norm(tracker.predict([0.8])[0] - flight(0.8)) < 0.01
+
+
+def test_plan_takes_the_best_reached_point_earliest():
+    from biolab.cannon import Workspace, plan
+
+    class Straight:   # a flight along -y → +y at 1 m/s, height 1 m
+        def predict(self, times):
+            t = np.asarray(times, float)
+            return np.stack([np.zeros_like(t), -1.0 + t, np.ones_like(t)], axis=1)
+
+    spaces = {"left_arm": Workspace(np.array([[0.0, -0.5, 1.0], [0.0, -0.2, 1.0]])),
+              "right_leg": Workspace(np.array([[0.0, -0.8, 0.5]]))}
+    p = plan(Straight(), 0.0, spaces, eyes_y=0.1)
+    assert p.complex == "left_arm"
+    assert p.point[1] == pytest.approx(-0.5, abs=0.011)        # the earlier of the two reached points
+    assert p.time == pytest.approx(0.5, abs=0.011)
+    kept = plan(Straight(), 0.0, spaces, eyes_y=0.1, keep="right_leg")
+    assert kept.complex == "right_leg" and kept.distance == pytest.approx(0.5, abs=0.01)
+    assert plan(Straight(), 2.0, spaces, eyes_y=0.1) is None      # the ball has passed the eyes
+
+
+def test_shots_are_reproducible_and_fly_through_their_point(body):
+    from biolab.cannon import AIM_SHARES, draw_shot
+
+    a, b = draw_shot(body, 7, 3), draw_shot(body, 7, 3)
+    assert a.aim == b.aim and np.array_equal(a.point, b.point) and a.flight_time == b.flight_time
+    assert not np.array_equal(draw_shot(body, 7, 4).point, a.point)
+    assert a.aim in AIM_SHARES and 0.7 <= a.flight_time <= 1.0
+    # oracle: MuJoCo's own flight of the fired ball, contacts off
+    m, d = body.model, body.data
+    ball = body.cannon.fire(a.speed, direction=a.velocity)
+    m.geom_contype[ball.geom] = m.geom_conaffinity[ball.geom] = 0
+    while d.time < a.flight_time - 1e-9:
+        mujoco.mj_step(m, d)
+    assert np.linalg.norm(ball.position(d) - a.point) < 0.01
+    body.reset()
+    assert a.point[1] < body.head_pose()[1, 3] - 0.1                # in front of the eyes
+
+
+def test_perfect_eyes_intercept(body):
+    """The motor side alone: tracked with perfect eyes, the aimed limb meets the ball."""
+    from biolab.cannon import CannonLoop
+
+    loop = CannonLoop(None, None, seed=0, body=body)
+    result = loop.shoot(4)
+    assert result.intercepted and result.touched == result.limb == result.aim
+    assert result.aim_error < 0.02 and result.foveation_error < 3
+    assert result.frames and all(f.triangulated for f in result.frames)
+    with pytest.raises(BiolabError, match="neither"):
+        CannonLoop(object(), None, body=body)
+
+
+def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
+    """The real networks' path (tiny models): files, resume after a cut line, video, config guard."""
+    from PIL import Image
+
+    from biolab.cannon import CannonLoop
+    from biolab.cannon.run import load_report, run_cannon
+    from biolab.train import load_model
+
+    left, right = (load_model(p) for p in tiny_models)
+    loop = CannonLoop(left, right, seed=2, passive=True, vision_hz=25, body=body)
+    out = tmp_path / "run"
+    first = run_cannon(loop, 2, out, progress=False, video_shots=(1,), models=tiny_models)
+    for name in ("config.json", "shots.jsonl", "shots.csv", "frames.csv", "metrics.json", "cannon.gif"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "metrics.json").read_text())
+    assert summary["shots"] == 2 and 0 <= summary["interception_rate"] <= 1
+    gif = Image.open(out / "cannon.gif")
+    assert gif.n_frames == -(-len(first.results[1].frames) // 2)
+    assert gif.size[0] == 360 + 2 * 270 + 3 * 4
+    # a kill mid-write leaves a cut last line: that shot is fired again, the others are kept
+    lines = (out / "shots.jsonl").read_text().splitlines()
+    (out / "shots.jsonl").write_text(lines[0] + "\n" + lines[1][:40])
+    fired = []
+    shoot = loop.shoot
+    loop.shoot = lambda k: fired.append(k) or shoot(k)
+    again = run_cannon(loop, 3, out, progress=False, models=tiny_models)
+    loop.shoot = shoot
+    assert fired == [1, 2]
+    assert again.results[1].row()["touched"] == first.results[1].row()["touched"]
+    assert [f.delta_left for f in again.results[1].frames] == [f.delta_left for f in first.results[1].frames]
+    assert len(load_report(out).results) == 3
+    other = CannonLoop(left, right, seed=3, passive=True, vision_hz=25, body=body)
+    with pytest.raises(BiolabError, match="another configuration"):
+        run_cannon(other, 3, out, progress=False, models=tiny_models)
+
+
+def test_model_cache_is_reused_and_keyed_by_recipe(tmp_path, monkeypatch, tiny_models):
+    import biolab.train
+    from biolab.cannon.models import default_models, recipe_key
+
+    root = tiny_models[0].parents[2]
+    monkeypatch.setattr(biolab.train, "fit", lambda *a, **k: pytest.fail("cached models were retrained"))
+    assert default_models(TINY_RECIPE, root=root, progress=False) == tiny_models
+    changed = json.loads(json.dumps(TINY_RECIPE))
+    changed["train"]["epochs"] = 2
+    assert recipe_key(changed) != recipe_key(TINY_RECIPE)
+
+
+def test_body_scene_pairs_see_the_ball_where_the_label_says(tmp_path):
+    """Labels against the eye's own angles to the ball's world position; the fovea sees red."""
+    from biolab.data import SynthConfig
+    from biolab.data.body_scene import BodyPairRenderer
+    from biolab.data.foveation import make_chunk
+
+    cfg = SynthConfig(seed=5, spp=1, batch=8, chunk=16, scene="body", layout_params=SMALL)
+    renderer = cfg.renderer()
+    assert isinstance(renderer, BodyPairRenderer)
+    chunk = make_chunk(cfg, renderer, 0)
+    assert np.allclose(chunk["target"][:4], chunk["target"][0]) and not np.allclose(chunk["target"][4], chunk["target"][0])
+    head = renderer.head
+    eyes = renderer.body.eyes(layout_params=SMALL)
+    for i in range(0, 16, 5):
+        world = head[:3, :3] @ chunk["target"][i] + head[:3, 3]
+        for e, eye in enumerate(eyes):
+            theta, phi = eye.angles_to(world)
+            g = chunk["gaze"][i, e]
+            assert (g[0] + chunk["label"][i, e, 0] - theta + 180) % 360 - 180 == pytest.approx(0, abs=1e-4)
+            assert g[1] + chunk["label"][i, e, 1] == pytest.approx(phi, abs=1e-4)
+    # ONVs of a ball on the line of sight are red at the fovea
+    n = renderer.features // 3
+    layout = eyes[0].retina
+    central = np.argsort(np.linalg.norm(layout.xy, axis=1))[:4]
+    onv = chunk["onv"].astype(float).reshape(16, 2, 3, n)
+    ecc = chunk["eccentricity"]
+    on, off = ecc < 1.0, ecc > 20.0
+    assert on.any() and off.any()
+    red = (onv[..., 0, :][..., central] - onv[..., 1, :][..., central]).mean(axis=-1)
+    # most foveated views see red there (the rest: the ball behind a posed limb, or a far ball's
+    # 0.8° disc beside the few central photoreceptors of this small retina)
+    assert np.mean(red[on] > 0.02) >= 0.6 and red[on].mean() > red[off].mean() + 0.05
+    apart = chunk["target"][:4] + np.arange(4)[:, None] * [0.01, 0, 0]
+    with pytest.raises(BiolabError, match="share their target"):
+        renderer.render(apart, chunk["radius"][:4], chunk["gaze"][:4], [1])
+
+
+def test_cli_errors_are_one_line(capsys):
+    from biolab.cli import main
+
+    assert main(["run", "cannon", "--left", "x.pt", "-o", "/tmp/never"]) == 2
+    assert "both --left and --right" in capsys.readouterr().err
+    assert main(["run", "cannon", "--video", "a,b", "-o", "/tmp/never"]) == 2
+    assert "--video" in capsys.readouterr().err
