@@ -18,6 +18,14 @@ classic "minimise effort subject to moment arms × muscle forces = joint torques
 Brand 1981, squared activations) solved as a bounded least-squares problem (SciPy's
 ``lsq_linear``, bounded-variable least squares), so an unreachable torque degrades into the
 closest reachable one instead of failing; the residual says how close.
+
+Warm start (``start=``): a controller that solves the same problem every 2 ms step can start from
+the previous step's solution, whose active set (the activations at a bound) rarely changes from
+one step to the next. :func:`solve_activations` then runs the active-set iteration of
+Stark & Parker (1995, BVLS; Lawson & Hanson's NNLS for two-sided bounds) from that point instead
+of from the unconstrained solution, typically one or two least-squares solves instead of tens; if
+it has not converged in a few iterations it falls back to SciPy's BVLS from scratch. The problem
+is strictly convex in the activations, so both give the same activations (tested against BVLS).
 """
 
 from __future__ import annotations
@@ -29,6 +37,10 @@ from scipy.optimize import lsq_linear
 
 #: Default effort weight w (per squared activation, relative to a squared N·m of residual).
 EFFORT_WEIGHT = 1e-4
+#: Warm-started active-set iterations before falling back to BVLS from scratch, and the KKT
+#: tolerance (gradient of the scaled objective) at which an iteration stops.
+WARM_ITERATIONS = 8
+KKT_TOL = 1e-10
 
 
 @dataclass(frozen=True)
@@ -45,12 +57,16 @@ class Solution:
         The requested generalized forces τ.
     residual : numpy.ndarray
         ``Aᵀ a + Jᵀ λ − τ`` per degree of freedom (N·m or N).
+    bound : numpy.ndarray
+        Per unknown (activations, then constraint forces): −1 at its lower bound, +1 at its
+        upper bound, 0 free; the active set a warm start begins from.
     """
 
     activation: np.ndarray
     constraint_force: np.ndarray
     torque: np.ndarray
     residual: np.ndarray
+    bound: np.ndarray | None = None
 
     @property
     def relative_residual(self) -> float:
@@ -62,7 +78,7 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
                       J: np.ndarray | None = None, effort_weight: float = EFFORT_WEIGHT,
                       torque_scale: float = 1.0, J_limit: np.ndarray | None = None,
                       residual_weight: np.ndarray | None = None,
-                      rest_activation: float | np.ndarray = 0.0) -> Solution:
+                      rest_activation: float | np.ndarray = 0.0, start: "Solution | None" = None) -> Solution:
     """Least-effort activations producing ``tau``; see the module docstring.
 
     Parameters
@@ -84,6 +100,9 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
     rest_activation
         The effort term is ``w ‖a − rest‖²``: 0 for least effort, a floor for co-contraction
         (a stiffer, stabler posture at the same net torque).
+    start
+        A previous :class:`Solution` of a problem of the same shape (the last control step's):
+        warm start, see the module docstring. Ignored when the shapes differ.
     """
     A = np.asarray(A, dtype=float)
     m, d = A.shape
@@ -100,7 +119,52 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
                           sw * np.broadcast_to(np.asarray(rest_activation, dtype=float), (m,))])
     lo = np.concatenate([lower, np.full(c, -np.inf), np.zeros(J_limit.shape[0])])
     hi = np.concatenate([np.maximum(upper, lower), np.full(J.shape[0], np.inf)])
-    x = lsq_linear(design, rhs, bounds=(lo, hi), method="bvls", lsq_solver="exact").x
+    x = None
+    if start is not None and start.bound is not None and start.bound.size == lo.size:
+        # The previous active set on this step's bounds: a muscle that was ramping at its
+        # activation-dynamics limit most likely still is.
+        previous = np.concatenate([start.activation, start.constraint_force])
+        x = _warm_bvls(design, rhs, lo, hi, np.where(start.bound < 0, lo, np.where(start.bound > 0, hi, previous)))
+    if x is None:
+        x = lsq_linear(design, rhs, bounds=(lo, hi), method="bvls", lsq_solver="exact").x
     a, lam = x[:m], x[m:]
     residual = A.T @ a + J.T @ lam - np.asarray(tau, dtype=float)
-    return Solution(a, lam, np.asarray(tau, dtype=float), residual)
+    bound = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
+    return Solution(a, lam, np.asarray(tau, dtype=float), residual, bound)
+
+
+def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
+               iterations: int = WARM_ITERATIONS) -> np.ndarray | None:
+    """``argmin ‖D x − b‖`` within ``[lo, hi]`` by the active-set iteration from ``x0``.
+
+    Each iteration solves the least-squares problem on the free variables and moves towards its
+    solution as far as the bounds allow (fixing the variables that hit one, which lowers the
+    objective monotonically), then frees the bound variables whose gradient points into the box.
+    Returns None when the KKT conditions are not met after ``iterations`` (the caller falls back).
+    """
+    x = np.clip(x0, lo, hi)
+    at_lo, at_hi = x <= lo, x >= hi
+    tol = KKT_TOL * max(1.0, float(np.abs(D.T @ b).max()))
+    for _ in range(iterations):
+        free = ~(at_lo | at_hi)
+        while free.any():
+            fixed = ~free
+            z = np.linalg.lstsq(D[:, free], b - D[:, fixed] @ x[fixed], rcond=None)[0]
+            xf, lf, hf = x[free], lo[free], hi[free]
+            out = (z < lf) | (z > hf)
+            if not out.any():
+                x[free] = z
+                break
+            with np.errstate(divide="ignore", invalid="ignore"):
+                room = np.where(z < lf, (lf - xf) / (z - xf), (hf - xf) / (z - xf))
+            x[free] = np.clip(xf + float(np.clip(room[out].min(), 0.0, 1.0)) * (z - xf), lf, hf)
+            at_lo |= free & (x <= lo)
+            at_hi |= free & (x >= hi)
+            free = ~(at_lo | at_hi)
+        g = D.T @ (D @ x - b)
+        release = (at_lo & (g < -tol)) | (at_hi & (g > tol))
+        if not release.any():
+            return x
+        at_lo &= ~release
+        at_hi &= ~release
+    return None

@@ -172,12 +172,16 @@ class Teacher:
     rest_activation
         Activation the effort term pulls towards: 0 for least effort, a floor for co-contraction
         (the neck needs one to balance the head stably, see :meth:`biolab.body.Body.neck_tone`).
+    warm_start
+        Start each step's static optimisation from the previous step's solution (same optimum,
+        a fraction of the cost; :mod:`biolab.control.static_opt`). For a teacher stepped along
+        one trajectory; a teacher queried at unrelated states gains nothing from it.
     """
 
     def __init__(self, model: mujoco.MjModel, actuators, joints, effector, task: str = "position",
                  omega: float = TASK_OMEGA, rest=None, effort_weight: float = EFFORT_WEIGHT,
                  posture_kp: float = POSTURE_KP, posture_kd: float = POSTURE_KD,
-                 rest_activation: float = 0.0):
+                 rest_activation: float = 0.0, warm_start: bool = False):
         if task not in ("position", "orientation"):
             raise BiolabError(f"task {task!r} must be 'position' or 'orientation'")
         self.model, self.task = model, task
@@ -198,6 +202,7 @@ class Teacher:
         self.omega, self.effort_weight = float(omega), float(effort_weight)
         self.posture_kp, self.posture_kd = float(posture_kp), float(posture_kd)
         self.rest_activation = float(rest_activation)
+        self.warm_start, self._last = bool(warm_start), None
         qadr = model.jnt_qposadr[self.joints]
         self._qadr = qadr
         self.rest = model.qpos0[qadr].copy() if rest is None else np.asarray(rest, dtype=float)
@@ -256,13 +261,14 @@ class Teacher:
         moments = moment_matrix(m, data)[np.ix_(self.actuators, D)]
         lower, upper = activation_bounds(m, data, self.actuators)
         # Only limits held (not left) can push back: complementarity of the limit forces.
-        def solve(lo, hi):
+        def solve(lo, hi, start=None):
             return solve_activations(moments * gain[:, None], tau - moments.T @ bias, lo, hi,
                                      J_eq, self.effort_weight, J_limit=into,
                                      residual_weight=np.linalg.inv(np.linalg.cholesky(M_D)),
-                                     rest_activation=self.rest_activation)
+                                     rest_activation=self.rest_activation, start=start)
 
-        sol = solve(lower, upper)
+        sol = solve(lower, upper, self._last if self.warm_start else None)
+        self._last = sol
         ctrl = ctrl_for_activation(m, data, self.actuators, sol.activation)
         free = solve(np.zeros_like(lower), np.ones_like(upper)).activation if desired else None
         return Command(ctrl, sol, qacc, error, free)

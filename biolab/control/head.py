@@ -1,0 +1,246 @@
+"""Head turning by the neck muscles: a gaze direction in, neck-muscle controls out.
+
+:class:`HeadController` turns the head's forward axis (the ``head_eyes`` site's +z) onto a
+gaze direction, with the head upright (no roll), or holds it upright and straight ahead without
+one. It is the teacher (:class:`~biolab.control.Teacher`, ``task="orientation"``) on the 72-216
+neck muscles, with three choices that make the law ask only for what the neck can deliver:
+
+1. **The posture reference is the target's distribution of rotation over the levels**
+   (:func:`neck_posture`): the rotation shared as the passive springs share it (least spring
+   energy; with equal stiffnesses, equal angles at every level), followed as firmly as the task
+   (posture gains ω², 2ω). With the upright posture as a weak reference (the limbs' gains) the
+   task law bends the neck into an S (upper levels flexed, lower ones extended) whose spring and
+   gravity torques the muscles cannot produce; sharing the rotation in proportion to the ranges
+   of motion instead puts most of an axial turn on C1/C2, whose spring torque only the few
+   short suboccipital muscles could balance. Both measured in the README.
+2. **A co-contraction floor** (``rest_activation``, the neck tone's idea): the effort term pulls
+   every muscle towards a small activation, which stiffens the neck so the hold stays stable.
+3. **Warm-started static optimisation** (:mod:`biolab.control.static_opt`): the same optimum as
+   BVLS from scratch, at about half the cost.
+
+The eyes are separate position servos (:meth:`biolab.body.Body.set_gaze`); only neck muscles
+are driven here.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from ..errors import BiolabError, check_range
+from .teacher import Command, MinimumJerk, Teacher, look_rotation
+
+#: Defaults in one place: task bandwidth ω (rad/s), posture gains (1/s², 1/s), the co-contraction
+#: floor, the head's frame in the ``head_eyes`` site (+z forward, +y up), the range of gaze
+#: directions the neck serves (yaw about the vertical, pitch up positive; degrees) and the IK's
+#: iterations.
+HEAD_OMEGA = 10.0
+HEAD_POSTURE_KP, HEAD_POSTURE_KD = HEAD_OMEGA ** 2, 2 * HEAD_OMEGA
+HEAD_FLOOR = 0.05
+FORWARD_LOCAL, UP_LOCAL = (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)
+YAW_RANGE_DEG, PITCH_RANGE_DEG = 40.0, 20.0
+IK_ITERATIONS = 12
+#: Duration (s) of the minimum-jerk turn, and the jump of the gaze target (degrees) that starts
+#: a new turn from the head's current orientation (smaller changes move the current turn's goal).
+TURN_S = 0.35
+REPLAN_DEG = 2.0
+
+
+def upright_forward(body) -> np.ndarray:
+    """The head's forward axis (world) in the seated upright posture: straight ahead."""
+    d = mujoco.MjData(body.model)
+    d.qpos[:] = body.seated_qpos
+    mujoco.mj_kinematics(body.model, d)
+    return d.site_xmat[body.head_eyes_site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
+
+
+def gaze_direction(body, yaw: float, pitch: float) -> np.ndarray:
+    """World direction ``yaw`` degrees to the left of straight ahead and ``pitch`` degrees up."""
+    f = upright_forward(body)
+    heading = np.arctan2(f[1], f[0]) + np.radians(yaw)
+    elevation = np.arcsin(np.clip(f[2], -1, 1)) + np.radians(pitch)
+    return np.array([np.cos(elevation) * np.cos(heading), np.cos(elevation) * np.sin(heading), np.sin(elevation)])
+
+
+def gaze_angles(body, direction) -> tuple[float, float]:
+    """(yaw, pitch) degrees of a world direction relative to straight ahead (inverse of
+    :func:`gaze_direction`)."""
+    g = _unit(direction)
+    f = upright_forward(body)
+    yaw = np.degrees(np.arctan2(g[1], g[0]) - np.arctan2(f[1], f[0]))
+    pitch = np.degrees(np.arcsin(np.clip(g[2], -1, 1)) - np.arcsin(np.clip(f[2], -1, 1)))
+    return float((yaw + 180) % 360 - 180), float(pitch)
+
+
+def _unit(direction) -> np.ndarray:
+    g = np.asarray(direction, dtype=float)
+    if g.shape != (3,) or not np.isfinite(g).all() or np.linalg.norm(g) < 1e-9:
+        raise BiolabError(f"a gaze direction must be 3 finite numbers, not all zero (world frame), got "
+                          f"{np.asarray(direction).tolist()}")
+    return g / np.linalg.norm(g)
+
+
+def check_gaze(body, direction) -> np.ndarray:
+    """The unit gaze direction, refused with one line if outside the neck's range."""
+    g = _unit(direction)
+    yaw, pitch = gaze_angles(body, g)
+    if abs(yaw) > YAW_RANGE_DEG + 1e-9 or abs(pitch) > PITCH_RANGE_DEG + 1e-9:
+        raise BiolabError(f"gaze direction yaw {yaw:.1f}°, pitch {pitch:.1f}° is outside the neck's range "
+                          f"(yaw ±{YAW_RANGE_DEG:g}°, pitch ±{PITCH_RANGE_DEG:g}° from straight ahead); "
+                          "turn the eyes for the rest")
+    return g
+
+
+def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
+    """Neck joint angles (qpos, ``group('neck').joints`` order) that give the head ``rotation``.
+
+    The rotation is shared among the 21 cervical DOFs as the passive joint springs share it: the
+    least spring energy ``Σ kᵢ qᵢ²`` that reaches the orientation, by the IK step
+    ``Δq = K⁻¹ Jᵀ (J K⁻¹ Jᵀ)⁻¹ e`` (``K`` the joint stiffnesses, ``J`` the head's angular
+    Jacobian, ``e`` the rotation error) from the upright posture. With the body's equal
+    stiffnesses every level turns by about the same angle, and every muscle spanning several
+    levels helps all of them.
+    """
+    m = body.model
+    neck = body.group("neck")
+    site = neck.end_effector_site
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.seated_qpos
+    adr, dofs = m.jnt_qposadr[neck.joints], m.jnt_dofadr[neck.joints]
+    lo, hi = m.jnt_range[neck.joints].T
+    R = 1.0 / m.jnt_stiffness[neck.joints]
+    jr = np.zeros((3, m.nv))
+    for _ in range(IK_ITERATIONS):
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        current = d.site_xmat[site].reshape(3, 3)
+        q_cur, q_tgt, err = np.empty(4), np.empty(4), np.empty(3)
+        mujoco.mju_mat2Quat(q_cur, current.reshape(-1))
+        mujoco.mju_mat2Quat(q_tgt, np.asarray(rotation, dtype=float).reshape(-1))
+        mujoco.mju_subQuat(err, q_tgt, q_cur)
+        mujoco.mj_jacSite(m, d, None, jr, site)
+        J = jr[:, dofs]
+        JR = J * R
+        d.qpos[adr] += JR.T @ np.linalg.solve(JR @ J.T, current @ err)
+        d.qpos[adr] = np.clip(d.qpos[adr], lo, hi)
+    return d.qpos[adr].copy()
+
+
+class HeadController:
+    """Turns the head towards a gaze direction with the neck muscles, every control step.
+
+    A new gaze direction starts a minimum-jerk turn (:class:`~biolab.control.MinimumJerk`, ``turn``
+    seconds) from the head's current orientation to the target, about one fixed axis; the
+    teacher follows it (feedforward angular velocity and acceleration) and then holds the
+    target. A target that moves by less than ``replan`` degrees from the turn's goal moves the
+    goal instead (a foveation estimate that changes a little every step does not restart the
+    turn). Without a gaze direction the head is held upright, straight ahead.
+
+    Parameters
+    ----------
+    body
+        A :class:`biolab.body.Body` (any neck resolution).
+    omega
+        Task bandwidth ω (rad/s) of the teacher's orientation law.
+    floor
+        Co-contraction floor of the static optimisation (module docstring).
+    posture_kp, posture_kd
+        Gains of the null-space law towards :func:`neck_posture` of the target.
+    turn, replan
+        Duration of a turn (s) and the target jump (degrees) that starts a new one.
+
+    Examples
+    --------
+    >>> head = HeadController(body)
+    >>> for _ in range(250):                      # 0.5 s at 2 ms
+    ...     head.step(body.data, gaze_direction(body, 30.0, -10.0))
+    """
+
+    def __init__(self, body, omega: float = HEAD_OMEGA, floor: float = HEAD_FLOOR,
+                 posture_kp: float = HEAD_POSTURE_KP, posture_kd: float = HEAD_POSTURE_KD,
+                 turn: float = TURN_S, replan: float = REPLAN_DEG):
+        owner = "HeadController"
+        self.body = body
+        neck = body.group("neck")
+        self.actuators = neck.actuators
+        self.site = neck.end_effector_site
+        self.upright = body.seated_qpos[body.model.jnt_qposadr[neck.joints]].copy()
+        self.teacher = Teacher(body.model, neck.actuators, neck.joints, self.site, task="orientation",
+                               omega=check_range(owner, "omega", omega, 1, 50), rest=self.upright,
+                               rest_activation=check_range(owner, "floor", floor, 0, 0.5),
+                               posture_kp=check_range(owner, "posture_kp", posture_kp, 0, None),
+                               posture_kd=check_range(owner, "posture_kd", posture_kd, 0, None),
+                               warm_start=True)
+        self.path = MinimumJerk([0.0], [1.0], check_range(owner, "turn", turn, 0.05, 5))
+        self.replan = np.radians(check_range(owner, "replan", replan, 0, 180))
+        self.forward = upright_forward(body)
+        self.gaze = self.goal = self.start = None
+        self.start_time = 0.0
+
+    def aim(self, data: mujoco.MjData, gaze_direction=None) -> None:
+        """Set the gaze direction (world, within the neck's range; None: upright, straight ahead)."""
+        g = self.forward if gaze_direction is None else check_gaze(self.body, gaze_direction)
+        if self.gaze is not None and np.array_equal(g, self.gaze):
+            return
+        goal = look_rotation(g, forward_local=FORWARD_LOCAL, up_local=UP_LOCAL)
+        if self.goal is None or _angle(goal, self.goal) > self.replan:
+            self.start = data.site_xmat[self.site].reshape(3, 3).copy()
+            self.start_time = data.time
+        self.gaze, self.goal = g, goal
+        self.teacher.rest = neck_posture(self.body, goal)
+
+    def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The turn's orientation (3×3), angular velocity and acceleration (world) ``t`` s after its start."""
+        q0, q1, axis = np.empty(4), np.empty(4), np.empty(3)
+        mujoco.mju_mat2Quat(q0, self.start.reshape(-1))
+        mujoco.mju_mat2Quat(q1, self.goal.reshape(-1))
+        mujoco.mju_subQuat(axis, q1, q0)               # q1 = q0 · exp(axis), axis in the start frame
+        s, ds, dds = (x[0] for x in self.path.at(t))
+        mujoco.mju_quatIntegrate(q0, axis, s)
+        rotation = np.empty(9)
+        mujoco.mju_quat2Mat(rotation, q0)
+        world = self.start @ axis
+        return rotation.reshape(3, 3), ds * world, dds * world
+
+    def control(self, data: mujoco.MjData, gaze_direction=None) -> Command:
+        """Set the neck muscles' controls in ``data`` (a state after ``mj_step1`` or ``mj_forward``).
+
+        Parameters
+        ----------
+        data
+            The simulation state; only ``data.ctrl`` of the neck muscles is written.
+        gaze_direction
+            World direction to look along, or None to hold the head upright, straight ahead.
+
+        Returns
+        -------
+        Command
+            The teacher's command (controls, static optimisation with its torque residual).
+        """
+        self.aim(data, gaze_direction)
+        cmd = self.teacher.command(data, *self.reference(data.time - self.start_time))
+        data.ctrl[self.actuators] = cmd.ctrl
+        return cmd
+
+    def step(self, data: mujoco.MjData, gaze_direction=None) -> Command:
+        """One MuJoCo step (``mj_step1`` → :meth:`control` → ``mj_step2``) under the controller."""
+        mujoco.mj_step1(self.body.model, data)
+        cmd = self.control(data, gaze_direction)
+        mujoco.mj_step2(self.body.model, data)
+        return cmd
+
+    def error(self, data: mujoco.MjData) -> float:
+        """Angle (degrees) between the head's forward axis and the gaze direction."""
+        forward = data.site_xmat[self.site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
+        return float(np.degrees(np.arccos(np.clip(forward @ self.gaze, -1, 1))))
+
+
+def head_roll(body, data: mujoco.MjData) -> float:
+    """Roll of the head (degrees): elevation of its left-right axis above the horizontal."""
+    side = data.site_xmat[body.head_eyes_site].reshape(3, 3)[:, 0]
+    return float(np.degrees(np.arcsin(np.clip(side[2], -1, 1))))
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle (rad) of the rotation between two rotation matrices."""
+    return float(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1)))
