@@ -19,6 +19,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "biolab.eval.cli",
     "biolab.bridge.cli",
     "biolab.reaching.cli",
+    "biolab.control.cli",
 )
 
 

@@ -3,7 +3,7 @@
 :class:`HeadController` turns the head's forward axis (the ``head_eyes`` site's +z) onto a
 gaze direction, with the head upright (no roll), or holds it upright and straight ahead without
 one. It is the teacher (:class:`~biolab.control.Teacher`, ``task="orientation"``) on the 72-216
-neck muscles, with three choices that make the law ask only for what the neck can deliver:
+neck muscles, with choices that make the law ask only for what the neck can deliver:
 
 1. **The posture reference is the target's distribution of rotation over the levels**
    (:func:`neck_posture`): the rotation shared as the passive springs share it (least spring
@@ -13,10 +13,10 @@ neck muscles, with three choices that make the law ask only for what the neck ca
    gravity torques the muscles cannot produce; sharing the rotation in proportion to the ranges
    of motion instead puts most of an axial turn on C1/C2, whose spring torque only the few
    short suboccipital muscles could balance. Both measured in the README.
-2. **A co-contraction floor** (``rest_activation``, the neck tone's idea): the effort term pulls
-   every muscle towards a small activation, which stiffens the neck so the hold stays stable.
+2. **A minimum-jerk turn** (:class:`HeadController`): the orientation follows a smooth path
+   instead of a step, which halves the peak angular acceleration the muscles must produce.
 3. **Warm-started static optimisation** (:mod:`biolab.control.static_opt`): the same optimum as
-   BVLS from scratch, at about half the cost.
+   BVLS from scratch, at a fraction of the cost.
 
 The eyes are separate position servos (:meth:`biolab.body.Body.set_gaze`); only neck muscles
 are driven here.
@@ -28,15 +28,16 @@ import mujoco
 import numpy as np
 
 from ..errors import BiolabError, check_range
+from .muscles import ctrl_for_activation
 from .teacher import Command, MinimumJerk, Teacher, look_rotation
 
 #: Defaults in one place: task bandwidth ω (rad/s), posture gains (1/s², 1/s), the co-contraction
-#: floor, the head's frame in the ``head_eyes`` site (+z forward, +y up), the range of gaze
+#: floor (none), the head's frame in the ``head_eyes`` site (+z forward, +y up), the range of gaze
 #: directions the neck serves (yaw about the vertical, pitch up positive; degrees) and the IK's
 #: iterations.
 HEAD_OMEGA = 10.0
 HEAD_POSTURE_KP, HEAD_POSTURE_KD = HEAD_OMEGA ** 2, 2 * HEAD_OMEGA
-HEAD_FLOOR = 0.05
+HEAD_FLOOR = 0.0
 FORWARD_LOCAL, UP_LOCAL = (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)
 YAW_RANGE_DEG, PITCH_RANGE_DEG = 40.0, 20.0
 IK_ITERATIONS = 12
@@ -44,6 +45,8 @@ IK_ITERATIONS = 12
 #: a new turn from the head's current orientation (smaller changes move the current turn's goal).
 TURN_S = 0.35
 REPLAN_DEG = 2.0
+#: Control steps per static optimisation (HeadController's ``every``).
+HEAD_EVERY = 1
 
 
 def upright_forward(body) -> np.ndarray:
@@ -62,11 +65,11 @@ def gaze_direction(body, yaw: float, pitch: float) -> np.ndarray:
     return np.array([np.cos(elevation) * np.cos(heading), np.cos(elevation) * np.sin(heading), np.sin(elevation)])
 
 
-def gaze_angles(body, direction) -> tuple[float, float]:
+def gaze_angles(body, direction, forward=None) -> tuple[float, float]:
     """(yaw, pitch) degrees of a world direction relative to straight ahead (inverse of
-    :func:`gaze_direction`)."""
+    :func:`gaze_direction`); ``forward``: :func:`upright_forward` if already known."""
     g = _unit(direction)
-    f = upright_forward(body)
+    f = upright_forward(body) if forward is None else forward
     yaw = np.degrees(np.arctan2(g[1], g[0]) - np.arctan2(f[1], f[0]))
     pitch = np.degrees(np.arcsin(np.clip(g[2], -1, 1)) - np.arcsin(np.clip(f[2], -1, 1)))
     return float((yaw + 180) % 360 - 180), float(pitch)
@@ -80,10 +83,10 @@ def _unit(direction) -> np.ndarray:
     return g / np.linalg.norm(g)
 
 
-def check_gaze(body, direction) -> np.ndarray:
+def check_gaze(body, direction, forward=None) -> np.ndarray:
     """The unit gaze direction, refused with one line if outside the neck's range."""
     g = _unit(direction)
-    yaw, pitch = gaze_angles(body, g)
+    yaw, pitch = gaze_angles(body, g, forward)
     if abs(yaw) > YAW_RANGE_DEG + 1e-9 or abs(pitch) > PITCH_RANGE_DEG + 1e-9:
         raise BiolabError(f"gaze direction yaw {yaw:.1f}°, pitch {pitch:.1f}° is outside the neck's range "
                           f"(yaw ±{YAW_RANGE_DEG:g}°, pitch ±{PITCH_RANGE_DEG:g}° from straight ahead); "
@@ -143,11 +146,18 @@ class HeadController:
     omega
         Task bandwidth ω (rad/s) of the teacher's orientation law.
     floor
-        Co-contraction floor of the static optimisation (module docstring).
+        Co-contraction floor of the static optimisation (``Teacher``'s ``rest_activation``).
+        Solving every step, the feedback alone keeps the hold stable: 0 and 0.1 gave the same
+        errors to 0.01° (README), so the default is least effort.
     posture_kp, posture_kd
         Gains of the null-space law towards :func:`neck_posture` of the target.
     turn, replan
         Duration of a turn (s) and the target jump (degrees) that starts a new one.
+    every
+        Solve the static optimisation every ``every`` control steps; in between, the controls
+        keep driving the muscles towards the last solution's activations
+        (:func:`~biolab.control.ctrl_for_activation`, microseconds), which is what makes the
+        controller cheap enough for a 2 ms loop (README: cost per step and accuracy for 1 and 5).
 
     Examples
     --------
@@ -158,7 +168,7 @@ class HeadController:
 
     def __init__(self, body, omega: float = HEAD_OMEGA, floor: float = HEAD_FLOOR,
                  posture_kp: float = HEAD_POSTURE_KP, posture_kd: float = HEAD_POSTURE_KD,
-                 turn: float = TURN_S, replan: float = REPLAN_DEG):
+                 turn: float = TURN_S, replan: float = REPLAN_DEG, every: int = HEAD_EVERY):
         owner = "HeadController"
         self.body = body
         neck = body.group("neck")
@@ -176,10 +186,12 @@ class HeadController:
         self.forward = upright_forward(body)
         self.gaze = self.goal = self.start = None
         self.start_time = 0.0
+        self.every = check_range(owner, "every", every, 1, 50, integer=True)
+        self.last, self._count = None, 0
 
     def aim(self, data: mujoco.MjData, gaze_direction=None) -> None:
         """Set the gaze direction (world, within the neck's range; None: upright, straight ahead)."""
-        g = self.forward if gaze_direction is None else check_gaze(self.body, gaze_direction)
+        g = self.forward if gaze_direction is None else check_gaze(self.body, gaze_direction, self.forward)
         if self.gaze is not None and np.array_equal(g, self.gaze):
             return
         goal = look_rotation(g, forward_local=FORWARD_LOCAL, up_local=UP_LOCAL)
@@ -215,12 +227,18 @@ class HeadController:
         Returns
         -------
         Command
-            The teacher's command (controls, static optimisation with its torque residual).
+            The teacher's last command (controls, static optimisation with its torque residual);
+            on the steps between two solves (``every``), that command with this step's controls.
         """
         self.aim(data, gaze_direction)
-        cmd = self.teacher.command(data, *self.reference(data.time - self.start_time))
-        data.ctrl[self.actuators] = cmd.ctrl
-        return cmd
+        if self.last is None or self._count % self.every == 0:
+            self.last = self.teacher.command(data, *self.reference(data.time - self.start_time))
+            data.ctrl[self.actuators] = self.last.ctrl
+        else:
+            data.ctrl[self.actuators] = ctrl_for_activation(self.body.model, data, self.actuators,
+                                                            self.last.solution.activation)
+        self._count += 1
+        return self.last
 
     def step(self, data: mujoco.MjData, gaze_direction=None) -> Command:
         """One MuJoCo step (``mj_step1`` → :meth:`control` → ``mj_step2``) under the controller."""

@@ -39,7 +39,7 @@ from scipy.optimize import lsq_linear
 EFFORT_WEIGHT = 1e-4
 #: Warm-started active-set iterations before falling back to BVLS from scratch, and the KKT
 #: tolerance (gradient of the scaled objective) at which an iteration stops.
-WARM_ITERATIONS = 8
+WARM_ITERATIONS = 24
 KKT_TOL = 1e-10
 
 
@@ -139,7 +139,8 @@ def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0:
 
     Each iteration solves the least-squares problem on the free variables and moves towards its
     solution as far as the bounds allow (fixing the variables that hit one, which lowers the
-    objective monotonically), then frees the bound variables whose gradient points into the box.
+    objective monotonically), then frees the bound variable whose gradient points furthest into
+    the box.
     Returns None when the KKT conditions are not met after ``iterations`` (the caller falls back).
     """
     x = np.clip(x0, lo, hi)
@@ -162,9 +163,11 @@ def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0:
             at_hi |= free & (x >= hi)
             free = ~(at_lo | at_hi)
         g = D.T @ (D @ x - b)
-        release = (at_lo & (g < -tol)) | (at_hi & (g > tol))
-        if not release.any():
+        violation = np.where(at_lo, -g, 0.0) + np.where(at_hi, g, 0.0)
+        worst = int(np.argmax(violation))
+        if violation[worst] <= tol:
             return x
-        at_lo &= ~release
-        at_hi &= ~release
+        # One variable at a time (Lawson & Hanson): the subproblem then moves it into the box,
+        # so the iteration cannot cycle.
+        at_lo[worst] = at_hi[worst] = False
     return None
