@@ -248,9 +248,11 @@ class HeadController:
         return cmd
 
     def error(self, data: mujoco.MjData) -> float:
-        """Angle (degrees) between the head's forward axis and the gaze direction."""
+        """Angle (degrees) between the head's forward axis and the gaze direction (straight ahead
+        before any is set)."""
         forward = data.site_xmat[self.site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
-        return float(np.degrees(np.arccos(np.clip(forward @ self.gaze, -1, 1))))
+        gaze = self.forward if self.gaze is None else self.gaze
+        return float(np.degrees(np.arccos(np.clip(forward @ gaze, -1, 1))))
 
 
 def head_roll(body, data: mujoco.MjData) -> float:
