@@ -101,7 +101,7 @@ def test_resume_and_extend_equal_one_run(body, dataset, tmp_path):
 
 def test_neck_refused_with_reason(capsys, tmp_path):
     assert main(["synth", "motor", "--complex", "neck", "--n", "1", "-o", str(tmp_path / "x")]) == 2
-    assert "cannot turn the head" in capsys.readouterr().err
+    assert "position targets" in capsys.readouterr().err
 
 
 def test_controller_with_teacher_retraces_teacher(body):

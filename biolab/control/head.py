@@ -264,3 +264,51 @@ def head_roll(body, data: mujoco.MjData) -> float:
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle (rad) of the rotation between two rotation matrices."""
     return float(np.arccos(np.clip((np.trace(a.T @ b) - 1) / 2, -1, 1)))
+
+
+#: Axes (world, the seated human faces −y with its left on +x) of :func:`max_head_moments`.
+MOMENT_AXES = {"yaw_left": (0.0, 0.0, 1.0), "yaw_right": (0.0, 0.0, -1.0),
+               "flexion": (1.0, 0.0, 0.0), "extension": (-1.0, 0.0, 0.0),
+               "lateral_left": (0.0, -1.0, 0.0), "lateral_right": (0.0, 1.0, 0.0)}
+
+
+def max_head_moments(body, tolerance: float = 0.01) -> dict[str, float]:
+    """The largest moment (N·m) the neck muscles can exert with the upright head, per direction.
+
+    As against a dynamometer: exerting a moment ``s·u`` with the head means producing the
+    generalized forces ``Jᵀ s u`` (``J`` the head's angular Jacobian) on top of those that hold
+    the head against gravity and the passive springs, on all 21 cervical DOFs at once, with
+    activations in [0, 1] at the muscles' upright lengths. The largest such ``s`` (bisection on
+    the static optimisation's residual, to ``tolerance`` N·m) is the model's maximum isometric
+    moment, comparable to measured neck strength (README). ``flexion`` exerts the chin down.
+    """
+    from .muscles import force_affine, moment_matrix
+    from .static_opt import solve_activations
+
+    m = body.model
+    neck = body.group("neck")
+    dofs = m.jnt_dofadr[neck.joints]
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.seated_qpos
+    mujoco.mj_forward(m, d)
+    moments = moment_matrix(m, d)[np.ix_(neck.actuators, dofs)]
+    gain, bias = force_affine(m, d, neck.actuators)
+    base = d.qfrc_bias[dofs] - d.qfrc_passive[dofs] - moments.T @ bias
+    jr = np.zeros((3, m.nv))
+    mujoco.mj_jacBody(m, d, None, jr, body.head_body)
+    J = jr[:, dofs]
+    n = len(neck.actuators)
+
+    def holds(s, axis):
+        sol = solve_activations(moments * gain[:, None], base + J.T @ (s * np.asarray(axis)), np.zeros(n),
+                                np.ones(n), effort_weight=1e-8)
+        return np.linalg.norm(sol.residual) < 1e-3 * max(1.0, s)
+
+    out = {}
+    for name, axis in MOMENT_AXES.items():
+        lo, hi = 0.0, 200.0
+        while hi - lo > tolerance:
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if holds(mid, axis) else (lo, mid)
+        out[name] = round(lo, 3)
+    return out

@@ -73,7 +73,7 @@ def add_commands(sub) -> None:
 
     p = synth.add_parser("motor", help="teacher reaches of one limb: DNN inputs and the teacher's activation changes")
     p.add_argument("--complex", required=True, metavar="LIMB",
-                   help=f"{', '.join(COMPLEXES)} (no neck: the teacher cannot turn the head with muscles yet)")
+                   help=f"{', '.join(COMPLEXES)} (no neck yet: motor data are built for position targets)")
     p.add_argument("--n", type=int, required=True, help="trials in total, 500 samples each (a rerun resumes or extends)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
     p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")

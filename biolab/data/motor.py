@@ -51,9 +51,10 @@ import numpy as np
 from ..errors import BiolabError, check_range
 from . import store
 
-#: Complexes the teacher can drive with muscles. The neck is not among them: the teacher's
-#: orientation task does not turn the head with the 72 neck muscles (residual 40-90%, see the
-#: README's teacher section), so it could only teach a head that does not turn.
+#: Complexes with motor DNN data. The neck is not among them: the head is turned by the neck
+#: muscles (biolab.control.HeadController), but these trials, features (plan point minus
+#: effector, in metres) and controller are built for position targets of a hand or foot; the
+#: neck's orientation targets need their own (README, motor networks).
 COMPLEXES = ("left_arm", "right_arm", "left_leg", "right_leg")
 DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 NOISE_TAU_S = 0.05
@@ -84,8 +85,9 @@ LAYOUT = store.Layout(
 
 def check_complex(name: str) -> str:
     if name == "neck":
-        raise BiolabError("the neck has no motor DNN data: the teacher cannot turn the head with the neck "
-                          "muscles yet (README, teacher section); choose " + ", ".join(COMPLEXES))
+        raise BiolabError("the neck has no motor DNN data yet: biolab.control.HeadController turns the head "
+                          "with the neck muscles, but motor data and features are built for position targets "
+                          "of a hand or foot; choose " + ", ".join(COMPLEXES))
     if name not in COMPLEXES:
         raise BiolabError(f"complex {name!r} is not one of {', '.join(COMPLEXES)}")
     return name
