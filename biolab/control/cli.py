@@ -15,8 +15,8 @@ def cmd_head_turn(args) -> None:
 
     check_range("head-turn", "--neck-muscles", args.neck_muscles, 72, 216, integer=True)
     body = build_body(neck_muscles=args.neck_muscles)
-    report = head_turn_trials(body, n=args.trials, seed=args.seed, hold_s=args.hold, every=args.every,
-                              progress=True)
+    report = head_turn_trials(body, n=args.trials, seed=args.seed, hold_s=args.hold, yaw_range=args.yaw,
+                              pitch_range=args.pitch, every=args.every, progress=True)
     written = []
     if args.png:
         written.append(save_png(report.figure(), args.png))
@@ -34,6 +34,7 @@ def cmd_head_turn(args) -> None:
 def add_commands(sub) -> None:
     """Add ``biolab body head-turn`` under ``biolab body`` (:mod:`biolab.bridge.cli`, added before)."""
     from ..cli import subcommands
+    from .head import PITCH_RANGE_DEG, YAW_RANGE_DEG
     from .head_trials import HOLD_S
 
     body = sub.choices.get("body")
@@ -45,6 +46,10 @@ def add_commands(sub) -> None:
     p.add_argument("--trials", type=int, default=20, help="random gaze directions (default 20)")
     p.add_argument("--seed", type=int, default=0, help="seed of the gaze directions (default 0)")
     p.add_argument("--hold", type=float, default=HOLD_S, help=f"seconds held after the 0.5 s turn (default {HOLD_S:g})")
+    p.add_argument("--yaw", type=float, default=YAW_RANGE_DEG,
+                   help=f"targets' yaw drawn in ±YAW degrees (default and at most {YAW_RANGE_DEG:g})")
+    p.add_argument("--pitch", type=float, default=PITCH_RANGE_DEG,
+                   help=f"targets' pitch drawn in ±PITCH degrees (default and at most {PITCH_RANGE_DEG:g})")
     p.add_argument("--every", type=int, default=1, help="control steps per static optimisation (default 1)")
     p.add_argument("--neck-muscles", type=int, default=72, help="72, 144 or 216 (default 72)")
     p.add_argument("--png", metavar="FILE", help="write the error curves and targets")

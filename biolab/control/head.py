@@ -29,7 +29,7 @@ import numpy as np
 
 from ..errors import BiolabError, check_range
 from .muscles import ctrl_for_activation
-from .teacher import Command, MinimumJerk, Teacher, look_rotation
+from .teacher import Command, MinimumJerk, Teacher, _skew_error, look_rotation
 
 #: Defaults in one place: task bandwidth ω (rad/s), posture gains (1/s², 1/s), the co-contraction
 #: floor (none), the head's frame in the ``head_eyes`` site (+z forward, +y up), the range of gaze
@@ -98,9 +98,9 @@ def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
     """Neck joint angles (qpos, ``group('neck').joints`` order) that give the head ``rotation``.
 
     The rotation is shared among the 21 cervical DOFs as the passive joint springs share it: the
-    least spring energy ``Σ kᵢ qᵢ²`` that reaches the orientation, by the IK step
+    least spring energy ``Σ kᵢ qᵢ²`` that reaches the orientation (to first order), by the IK step
     ``Δq = K⁻¹ Jᵀ (J K⁻¹ Jᵀ)⁻¹ e`` (``K`` the joint stiffnesses, ``J`` the head's angular
-    Jacobian, ``e`` the rotation error) from the upright posture. With the body's equal
+    Jacobian, ``e`` the rotation error) iterated from the upright posture. With the body's equal
     stiffnesses every level turns by about the same angle, and every muscle spanning several
     levels helps all of them.
     """
@@ -116,15 +116,11 @@ def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
     for _ in range(IK_ITERATIONS):
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        current = d.site_xmat[site].reshape(3, 3)
-        q_cur, q_tgt, err = np.empty(4), np.empty(4), np.empty(3)
-        mujoco.mju_mat2Quat(q_cur, current.reshape(-1))
-        mujoco.mju_mat2Quat(q_tgt, np.asarray(rotation, dtype=float).reshape(-1))
-        mujoco.mju_subQuat(err, q_tgt, q_cur)
+        err = _skew_error(d.site_xmat[site].reshape(3, 3), np.asarray(rotation, dtype=float))
         mujoco.mj_jacSite(m, d, None, jr, site)
         J = jr[:, dofs]
         JR = J * R
-        d.qpos[adr] += JR.T @ np.linalg.solve(JR @ J.T, current @ err)
+        d.qpos[adr] += JR.T @ np.linalg.solve(JR @ J.T, err)
         d.qpos[adr] = np.clip(d.qpos[adr], lo, hi)
     return d.qpos[adr].copy()
 

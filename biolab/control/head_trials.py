@@ -54,6 +54,8 @@ class HeadTurnReport:
     bar_deg: float = BAR_DEG
     timestep: float = 0.002
     every: int = 1
+    yaw_range: float = YAW_RANGE_DEG
+    pitch_range: float = PITCH_RANGE_DEG
 
     def summary(self) -> dict:
         """Medians and 95th percentiles over the trials."""
@@ -61,7 +63,8 @@ class HeadTurnReport:
             return float(np.percentile(xs, p)) if len(xs) else None
 
         turn = np.asarray(self.error_turn)
-        return {"trials": len(turn), "turn_s": self.turn_s, "hold_s": self.hold_s, "every": self.every,
+        return {"trials": len(turn), "yaw_range_deg": self.yaw_range, "pitch_range_deg": self.pitch_range,
+                "turn_s": self.turn_s, "hold_s": self.hold_s, "every": self.every,
                 "error_turn_median_deg": q(turn, 50), "error_turn_p95_deg": q(turn, 95),
                 "within_bar": float(np.mean(turn <= self.bar_deg)) if len(turn) else None,
                 "error_hold_max_median_deg": q(self.error_hold_max, 50),
@@ -77,7 +80,7 @@ class HeadTurnReport:
         s = self.summary()
         if not s["trials"]:
             return "HeadTurnReport(no trials)"
-        return (f"HeadTurnReport({s['trials']} trials, yaw ±{YAW_RANGE_DEG:g}°, pitch ±{PITCH_RANGE_DEG:g}°: "
+        return (f"HeadTurnReport({s['trials']} trials, yaw ±{self.yaw_range:g}°, pitch ±{self.pitch_range:g}°: "
                 f"error after {self.turn_s:g} s median {s['error_turn_median_deg']:.2f}°, 95th pct "
                 f"{s['error_turn_p95_deg']:.2f}° ({100 * s['within_bar']:.0f}% within {self.bar_deg:g}°); "
                 f"over the {self.hold_s:g} s hold max error median {s['error_hold_max_median_deg']:.2f}°, "
@@ -109,6 +112,7 @@ class HeadTurnReport:
 
 
 def head_turn_trials(body, n: int = 20, seed: int = 0, hold_s: float = HOLD_S, turn_s: float = TURN_BAR_S,
+                     yaw_range: float = YAW_RANGE_DEG, pitch_range: float = PITCH_RANGE_DEG,
                      controller_factory=HeadController, progress: bool = False, **controller) -> HeadTurnReport:
     """Turn the head to ``n`` random gaze directions with the neck muscles and hold each.
 
@@ -117,7 +121,8 @@ def head_turn_trials(body, n: int = 20, seed: int = 0, hold_s: float = HOLD_S, t
     body
         A :class:`biolab.body.Body`; reset at every trial.
     n, seed
-        Number of trials; gaze directions uniform in yaw ±40°, pitch ±20°, from
+        Number of trials; gaze directions uniform in yaw ±``yaw_range``, pitch ±``pitch_range``
+        (degrees; default and at most the neck's range, ±40° and ±20°), from
         ``numpy.random.default_rng(seed)``.
     hold_s, turn_s
         The hold after the turn and the time allowed for the turn (s).
@@ -134,16 +139,19 @@ def head_turn_trials(body, n: int = 20, seed: int = 0, hold_s: float = HOLD_S, t
     n = check_range("head_turn_trials", "n", n, 1, None, integer=True)
     hold_s = check_range("head_turn_trials", "hold_s", hold_s, 0, 600)
     turn_s = check_range("head_turn_trials", "turn_s", turn_s, 0.01, 10)
+    yaw_range = check_range("head_turn_trials", "yaw_range", yaw_range, 0, YAW_RANGE_DEG)
+    pitch_range = check_range("head_turn_trials", "pitch_range", pitch_range, 0, PITCH_RANGE_DEG)
     m, d = body.model, body.data
     neck = body.group("neck").actuators
     tone = body.neck_tone()
     rng = np.random.default_rng(seed)
-    report = HeadTurnReport(turn_s=turn_s, hold_s=hold_s, timestep=m.opt.timestep,
+    report = HeadTurnReport(turn_s=turn_s, hold_s=hold_s, timestep=m.opt.timestep, yaw_range=yaw_range,
+                            pitch_range=pitch_range,
                             every=int(controller.get("every", 1)))
     turn_steps = int(round(turn_s / m.opt.timestep))
     steps = turn_steps + int(round(hold_s / m.opt.timestep))
     for _ in tqdm(range(n), desc="head turns", disable=not progress):
-        yaw, pitch = rng.uniform(-YAW_RANGE_DEG, YAW_RANGE_DEG), rng.uniform(-PITCH_RANGE_DEG, PITCH_RANGE_DEG)
+        yaw, pitch = rng.uniform(-yaw_range, yaw_range), rng.uniform(-pitch_range, pitch_range)
         body.reset()
         d.act[m.actuator_actadr[neck]] = tone
         d.ctrl[neck] = tone
