@@ -33,7 +33,11 @@ def muscle_actuators(model: mujoco.MjModel) -> np.ndarray:
 
 def _check_muscles(model, actuators) -> np.ndarray:
     actuators = np.asarray(actuators, dtype=int)
-    bad = np.setdiff1d(actuators, muscle_actuators(model))
+    # A mask, not setdiff1d: this runs three times per control step.
+    muscle = np.zeros(model.nu, dtype=bool)
+    muscle[muscle_actuators(model)] = True
+    inside = (actuators >= 0) & (actuators < model.nu)
+    bad = np.unique(actuators[~inside | ~muscle[np.where(inside, actuators, 0)]])
     if bad.size:
         raise BiolabError(f"actuators {bad.tolist()} are not MuJoCo muscles; pass muscle actuator ids "
                           "(biolab.control.muscle_actuators(model))")

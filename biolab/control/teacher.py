@@ -308,7 +308,8 @@ class Teacher:
                                         data.efc_J_colind)
             else:
                 J[:] = data.efc_J[:data.nefc * m.nv].reshape(data.nefc, m.nv)
-        outside = np.setdiff1d(np.arange(m.nv), D)
+        outside = np.ones(m.nv, dtype=bool)
+        outside[D] = False
         mine = ~np.any(J[:, outside] != 0, axis=1) & np.any(J[:, D] != 0, axis=1)
         eq = mine & (types == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
         limit = mine & (types == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
