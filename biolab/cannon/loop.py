@@ -56,14 +56,15 @@ from .perception import BallTracker, Foveation, OracleFoveation, sight_lines, tr
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place.
-DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5)
+DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
+                head_every=5)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
              "shoulder_elv_r": 35.0, "elv_angle_r": 60.0, "elbow_flexion_r": 95.0}
-#: Wall-time stages of the loop (``ShotResult.stages``, seconds): physics steps without a
-#: teacher solve, the bridge's pose sync, both retinas' render, the foveation networks, tracking
-#: and planning (with the frame log), and the motor teacher's solves (each with its physics step).
-STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "motor")
+#: Wall-time stages of the loop (``ShotResult.stages``, seconds): MuJoCo's steps, the bridge's
+#: pose sync, both retinas' render, the foveation networks, tracking and planning (with the frame
+#: log), the neck's controller and the limb's teacher.
+STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "motor")
 #: Parts whose touch intercepts the ball.
 LIMB_PARTS = ("left_arm", "right_arm", "left_leg", "right_leg")
 #: Aim-point change (m) that re-plans the limb's path.
@@ -151,6 +152,10 @@ class CannonLoop:
         How long a shot lasts past the ball's planned arrival before it counts as missed.
     motor_steps:
         Physics steps per motor-teacher solve, in [1, 50] (5: a 100 Hz motor loop).
+    head_every:
+        Physics steps per solve of the neck's controller (:class:`biolab.control.HeadController`,
+        which turns the head towards the mean of both eyes' ball directions); 0: the neck holds
+        its tone and the head does not turn.
     passive:
         Move no limb (the baseline; module docstring).
     body:
@@ -160,7 +165,8 @@ class CannonLoop:
     def __init__(self, left, right, seed: int = 0, vision_hz: float = DEFAULTS["vision_hz"],
                  spp: int = DEFAULTS["spp"], int8: bool = DEFAULTS["int8"],
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
-                 motor_steps: int = DEFAULTS["motor_steps"], passive: bool = False, body=None):
+                 motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
+                 passive: bool = False, body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import Teacher
@@ -175,6 +181,7 @@ class CannonLoop:
         self.flight_time_s = tuple(float(v) for v in flight_time_s)
         self.after_s = check_range("cannon", "after_s", after_s, 0, 10)
         self.motor_steps = check_range("cannon", "motor_steps", motor_steps, 1, 50, integer=True)
+        self.head_every = check_range("cannon", "head_every", head_every, 0, 50, integer=True)
         self.passive = bool(passive)
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
@@ -189,11 +196,15 @@ class CannonLoop:
             g = body.group(name)
             teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
                               rest=self.ready_qpos[m.jnt_qposadr[g.joints]].copy())
-            self._start()
+            self.ready()
             mujoco.mj_forward(m, body.data)
-            self.hold[name] = teacher.command(body.data, body.data.site_xpos[g.end_effector_site].copy()).solution.activation
+            hold = teacher.command(body.data, body.data.site_xpos[g.end_effector_site].copy()).solution.activation
+            self.hold[name] = np.clip(hold, 0.0, 1.0)   # the solver's rounding reaches -1e-18
             self.teachers[name] = teacher
         self.scene = BodyScene(m, body.data, body.geom_parts)
+        from ..control.head import upright_forward
+
+        self._forward = upright_forward(body)
         self.parts = np.asarray(body.geom_parts, dtype=object)
         self.muscles = body.muscles
         self.recorder = None        # a callable(loop, shot, time) per vision frame (the video)
@@ -204,7 +215,7 @@ class CannonLoop:
         return {"seed": self.seed, "vision_hz": self.vision_hz, "spp": self.spp, "int8": self.foveation.int8,
                 "eyes": type(self.foveation).__name__,
                 "flight_time_s": list(self.flight_time_s), "after_s": self.after_s,
-                "motor_steps": self.motor_steps, "passive": self.passive}
+                "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -220,7 +231,7 @@ class CannonLoop:
         satisfy_joint_equalities(m, d)
         return d.qpos.copy()
 
-    def _start(self) -> None:
+    def ready(self) -> None:
         """The ready state: posture, neck tone, and (once computed) the limbs' holding activations."""
         body, m, d = self.body, self.body.model, self.body.data
         body.reset()
@@ -233,7 +244,8 @@ class CannonLoop:
             d.ctrl[g] = act
         mujoco.mj_forward(m, d)
 
-    def _touch(self, ball_geom: int) -> str | None:
+    def touching(self, ball_geom: int) -> str | None:
+        """The part the ball (geom id) touches now (a limb first), or None."""
         d = self.body.data
         if not d.ncon:
             return None
@@ -248,17 +260,21 @@ class CannonLoop:
         """Fire one shot and run the loop until it is intercepted or missed (module docstring)."""
         shot = self.draw(shot) if isinstance(shot, (int, np.integer)) else shot
         body, m, d = self.body, self.body.model, self.body.data
-        self._start()
+        self.ready()
         ball = body.cannon.fire(shot.speed, direction=shot.velocity)
         f = _Flight(shot, ball, d.time, ball.position(d), BallTracker(m.opt.gravity), body.head_pose()[1, 3],
                     np.random.default_rng([self.seed, shot.index, 0xE1E5]))
+        if self.head_every:
+            from ..control import HeadController
+
+            f.head = HeadController(body, every=self.head_every)
         horizon = shot.flight_time + self.after_s
         wall = _time.perf_counter()
         while d.time - f.t_launch < horizon:
             if f.steps % self.every == 0:
                 self._vision_frame(f)
             self._physics_step(f)
-            part = self._touch(ball.geom)
+            part = self.touching(ball.geom)
             if part is not None:
                 f.touched, f.touch_time = part, d.time - f.t_launch
                 break
@@ -286,6 +302,8 @@ class CannonLoop:
         if hit is not None:
             f.tracker.add(t, hit[0], origins.mean(axis=0))
         Foveation.command_eyes(body, delta)
+        if f.head is not None:
+            f.head_gaze = self._head_gaze(directions)
         frozen = f.aim is not None and f.aim.time - t < FREEZE_S
         if f.tracker.ready and not self.passive and not frozen:
             p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
@@ -306,25 +324,39 @@ class CannonLoop:
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
 
+    def _head_gaze(self, directions: np.ndarray) -> np.ndarray:
+        """The neck's gaze: the mean of both eyes' ball directions, clipped to the neck's range."""
+        from ..control.head import PITCH_RANGE_DEG, YAW_RANGE_DEG, gaze_angles, gaze_direction
+
+        yaw, pitch = gaze_angles(self.body, directions.sum(axis=0), self._forward)
+        return gaze_direction(self.body, float(np.clip(yaw, -YAW_RANGE_DEG, YAW_RANGE_DEG)),
+                              float(np.clip(pitch, -PITCH_RANGE_DEG, PITCH_RANGE_DEG)), self._forward)
+
     def _physics_step(self, f: "_Flight") -> None:
-        """One 2 ms step: the teacher's solve, the held activations, or no limb control at all."""
+        """One 2 ms step: the neck's and the chosen limb's controls, then MuJoCo's step."""
         from ..control.muscles import ctrl_for_activation
 
         m, d, clock = self.body.model, self.body.data, _time.perf_counter
         tic = clock()
-        d.ctrl[self.neck] = self.tone
-        if f.limb is None:
-            mujoco.mj_step(m, d)
-            f.stages["physics"] += clock() - tic
-        elif f.steps % self.motor_steps == 0:
-            f.desired = self.teachers[f.limb].step(d, *f.path.at(d.time - f.t_launch - f.path_t0)).solution.activation
-            f.stages["motor"] += clock() - tic
+        mujoco.mj_step1(m, d)
+        tac = clock()
+        if f.head is None:
+            d.ctrl[self.neck] = self.tone
         else:
+            f.head.control(d, f.head_gaze)
+        toc = clock()
+        if f.limb is not None:
             muscles = self.teachers[f.limb].actuators
-            mujoco.mj_step1(m, d)
-            d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
-            mujoco.mj_step2(m, d)
-            f.stages["physics"] += clock() - tic
+            if f.steps % self.motor_steps == 0:
+                cmd = self.teachers[f.limb].command(d, *f.path.at(d.time - f.t_launch - f.path_t0))
+                d.ctrl[muscles], f.desired = cmd.ctrl, cmd.solution.activation
+            else:
+                d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
+        tuc = clock()
+        mujoco.mj_step2(m, d)
+        f.stages["physics"] += (tac - tic) + (clock() - tuc)
+        f.stages["head"] += toc - tac
+        f.stages["motor"] += tuc - toc
         f.steps += 1
         f.effort.append(float(d.act[m.actuator_actadr[self.muscles]].mean()))
         if f.limb is not None:
@@ -385,6 +417,8 @@ class _Flight:
     plan_time: float = np.nan
     aim: object = None
     desired: np.ndarray | None = None
+    head: object = None
+    head_gaze: np.ndarray | None = None
     steps: int = 0
     touched: str = ""
     touch_time: float = np.nan

@@ -48,14 +48,24 @@ class Foveation:
         self.stack = QuantizedVisionStack([left, right], [0, 1]) if int8 else VisionStack([left, right])
 
     def __call__(self, onv: np.ndarray) -> np.ndarray:
-        """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees."""
+        """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees.
+
+        The product runs on one torch thread: right after a render, Dr.Jit's worker threads
+        still hold the cores, and a second torch thread waits for them (on 2 cores, 41 ms a
+        frame with two threads against 8 ms with one, ``benchmarks/bench_cannon.py``).
+        """
         import torch
 
         onv = np.asarray(onv, dtype=np.float32)
         if onv.ndim != 2 or onv.shape[0] != 2:
             raise BiolabError(f"foveation expects both eyes' ONVs shaped (2, F), got {onv.shape}")
-        with torch.no_grad():
-            out = self.stack(torch.from_numpy(np.ascontiguousarray(onv[:, None, :])))
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            with torch.no_grad():
+                out = self.stack(torch.from_numpy(np.ascontiguousarray(onv[:, None, :])))
+        finally:
+            torch.set_num_threads(threads)
         return np.stack([o[0].numpy() for o in out]).astype(float)
 
     @staticmethod

@@ -57,9 +57,10 @@ def upright_forward(body) -> np.ndarray:
     return d.site_xmat[body.head_eyes_site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
 
 
-def gaze_direction(body, yaw: float, pitch: float) -> np.ndarray:
-    """World direction ``yaw`` degrees to the left of straight ahead and ``pitch`` degrees up."""
-    f = upright_forward(body)
+def gaze_direction(body, yaw: float, pitch: float, forward=None) -> np.ndarray:
+    """World direction ``yaw`` degrees to the left of straight ahead and ``pitch`` degrees up;
+    ``forward``: :func:`upright_forward` if already known."""
+    f = upright_forward(body) if forward is None else forward
     heading = np.arctan2(f[1], f[0]) + np.radians(yaw)
     elevation = np.arcsin(np.clip(f[2], -1, 1)) + np.radians(pitch)
     return np.array([np.cos(elevation) * np.cos(heading), np.cos(elevation) * np.sin(heading), np.sin(elevation)])

@@ -1,0 +1,117 @@
+"""The cannon loop's speed: simulated seconds per wall second, stage by stage.
+
+What is measured
+----------------
+A :class:`biolab.cannon.CannonLoop` with the paper's retinas (3,600 photoreceptors per eye) and
+two foveation networks of the paper's size (untrained: a network's cost does not depend on its
+weights) fires ``SHOTS`` shots at its defaults (50 Hz vision, spp 1, int8 networks, the limb's
+teacher every 5 steps, the neck's controller every 5 steps). Each shot's stage timers
+(:data:`biolab.cannon.loop.STAGES`) are summed and divided by the simulated time: wall seconds
+per simulated second, whose sum is the inverse of the real-time factor. The bar of issue 5 is a
+real-time factor of at least 1.0 on 2 cores.
+
+The loop runs 2 of the paper's 20 networks. Beside it, the same process times what the other 18
+would cost per simulated second at the loop's rates: the 8 limb vision networks (10,800 → 3) in
+the same int8 stack as the 2 foveation ones (10 per vision frame, against the 2 the loop runs),
+and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the left arm's input
+sizes) per motor step, on one torch thread as the loop runs its own; ``projected`` adds them to
+the loop's stages.
+
+Run: ``.venv/bin/python benchmarks/bench_cannon.py [--quick] [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+import common
+
+SHOTS = 4
+
+
+def _per_call(fn, calls: int) -> float:
+    fn()
+    start = time.perf_counter()
+    for _ in range(calls):
+        fn()
+    return (time.perf_counter() - start) / calls
+
+
+def run(quick: bool = False) -> dict:
+    import numpy as np
+    import torch
+
+    from biolab.cannon import CannonLoop
+    from biolab.cannon.loop import STAGES
+    from biolab.control import MotorFeatures
+    from biolab.nets import QuantizedVisionStack, VisionDNN
+    from biolab.nets.motor import reflex_dnn, voluntary_dnn
+
+    torch.manual_seed(0)
+    left, right = VisionDNN(10800, 2), VisionDNN(10800, 2)
+    loop = CannonLoop(left, right, seed=0)
+    shots = 1 if quick else SHOTS
+    results = [loop.shoot(k) for k in range(shots)]
+    sim = sum(r.sim_time for r in results)
+    stages = {k: sum(r.stages[k] for r in results) / sim for k in STAGES}
+    wall = sum(r.wall_time for r in results) / sim
+
+    # what the 18 networks the loop does not run yet would add
+    limb = [VisionDNN(10800, 3) for _ in range(8)]
+    two, ten = QuantizedVisionStack([left, right], [0, 1]), QuantizedVisionStack([left, right, *limb],
+                                                                                 [0, 1] + [0, 1] * 4)
+    x = torch.rand(2, 1, 10800)
+    calls = 5 if quick else 40
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)           # as the loop runs its networks (biolab.cannon.Foveation)
+    with torch.no_grad():
+        t2, t10 = _per_call(lambda: two(x), calls), _per_call(lambda: ten(x), calls)
+        arm = MotorFeatures.of(loop.body, "left_arm")
+        motor = [(voluntary_dnn(arm.voluntary_inputs, arm.muscles), torch.rand(1, arm.voluntary_inputs))
+                 for _ in range(5)] + [(reflex_dnn(arm.muscles), torch.rand(1, arm.reflex_size)) for _ in range(5)]
+        tm = _per_call(lambda: [net(v) for net, v in motor], calls)
+    torch.set_num_threads(threads)
+    vision_hz, motor_hz = loop.vision_hz, 1.0 / (loop.motor_steps * loop.body.model.opt.timestep)
+    extra = {"limb_vision_dnns": (t10 - t2) * vision_hz, "motor_dnns": tm * motor_hz}
+    projected = wall + sum(extra.values())
+    return {"shots": shots, "simulated_s": round(sim, 3),
+            "wall_s_per_simulated_s": {k: round(v, 4) for k, v in stages.items()},
+            "wall_s_per_simulated_s_total": round(wall, 3), "realtime": round(1.0 / wall, 3),
+            "extra_wall_s_per_simulated_s": {k: round(v, 4) for k, v in extra.items()},
+            "ms_per_frame": {"2 vision dnns": round(1e3 * t2, 2), "10 vision dnns": round(1e3 * t10, 2),
+                             "10 motor dnns": round(1e3 * tm, 2)},
+            "projected_realtime_20_dnns": round(1.0 / projected, 3),
+            "intercepted": sum(r.intercepted for r in results), "load_avg": common.load_avg()}
+
+
+def table(res: dict) -> str:
+    rows = ["| stage | wall s per simulated s | share |", "|---|---|---|"]
+    total = res["wall_s_per_simulated_s_total"]
+    for name, v in res["wall_s_per_simulated_s"].items():
+        rows.append(f"| {name} | {v:.3f} | {100 * v / total:.0f}% |")
+    rows.append(f"| **loop (2 DNNs)** | **{total:.3f}** | real-time factor **{res['realtime']:.3f}** |")
+    for name, v in res["extra_wall_s_per_simulated_s"].items():
+        rows.append(f"| + {name} (not in the loop yet) | {v:.3f} | |")
+    rows.append(f"| **projected, 20 DNNs** | | real-time factor **{res['projected_realtime_20_dnns']:.3f}** |")
+    return "\n".join(rows)
+
+
+def summary_rows(res: dict) -> list[str]:
+    """Rows of ``run.py``'s summary table (benchmark | measured | bar | result)."""
+    ok = "met" if res["realtime"] >= 1.0 else "not met"
+    return [f"| cannon loop, simulated / wall time (2 of 20 DNNs; 20 projected: "
+            f"{res['projected_realtime_20_dnns']:.3f}) | {res['realtime']:.3f} | ≥ 1.0 | {ok} |"]
+
+
+def heading(res: dict) -> str:
+    """Heading of this benchmark's section in ``run.py``'s report (its table is :func:`table`)."""
+    return "Cannon loop: wall time per simulated second, by stage"
+
+
+def main(argv=None) -> int:
+    return common.main(argv, __doc__, lambda a: run(a.quick), table)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
