@@ -1,14 +1,20 @@
 """The cannon demo: balls shot at the seated human, seen only through its retinas, intercepted by its limbs.
 
->>> from biolab.cannon import CannonLoop
->>> loop = CannonLoop(left_model, right_model, seed=0)
+>>> from biolab.cannon import CannonLoop, default_models, run_cannon
+>>> from biolab.train import load_model
+>>> left, right = (load_model(p) for p in default_models())   # made and cached on first use
+>>> loop = CannonLoop(left, right, seed=0)
 >>> loop.shoot(0)                       # ShotResult: intercepted?, by which limb, errors, effort
+>>> run_cannon(loop, 100, "out/cannon")  # CannonReport; files, resume, video (biolab.cannon.run)
 """
 
 from .intercept import Plan, Workspace, plan, workspaces
 from .loop import DEFAULTS, CannonLoop, FrameLog, ShotResult, check_models
-from .perception import BallTracker, Foveation, sight_lines, triangulate
+from .models import default_models
+from .perception import BallTracker, Foveation, OracleFoveation, sight_lines, triangulate
+from .run import CannonReport, load_report, run_cannon
 from .shots import AIM_SHARES, FLIGHT_TIME_S, Shot, draw_shot
 
-__all__ = ["AIM_SHARES", "BallTracker", "CannonLoop", "DEFAULTS", "FLIGHT_TIME_S", "Foveation", "FrameLog", "Plan",
-           "Shot", "ShotResult", "Workspace", "check_models", "draw_shot", "plan", "sight_lines", "triangulate", "workspaces"]
+__all__ = ["AIM_SHARES", "BallTracker", "CannonLoop", "CannonReport", "DEFAULTS", "FLIGHT_TIME_S", "Foveation",
+           "FrameLog", "OracleFoveation", "Plan", "Shot", "ShotResult", "Workspace", "check_models", "default_models",
+           "draw_shot", "load_report", "plan", "run_cannon", "sight_lines", "triangulate", "workspaces"]

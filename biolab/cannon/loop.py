@@ -36,8 +36,9 @@ limb they were aimed at anyway, the baseline of what the loop buys.
 
 What is measured (:class:`ShotResult`, per vision frame :class:`FrameLog`): the outcome and the
 part touched; foveation error of each eye (the angle between its gaze and its true line of
-sight to the ball); saccade latency (launch until both eyes are within
-:data:`FOVEATED_DEG` of the ball); head lag (angle between the head's forward axis and the mean
+sight to the ball), and its median once both eyes are within :data:`FOVEATED_DEG` of the ball;
+saccade latency (launch until both eyes have turned :data:`ONSET_DEG`: a frame to see, the
+network, the servo); head lag (angle between the head's forward axis and the mean
 gaze); the aim point's error against the ball's true position when it got there; effort (mean
 activation of every muscle).
 """
@@ -75,19 +76,24 @@ ARRIVE_EARLY_S = 0.1
 #: The aim point is frozen this long before the ball's predicted arrival: the prediction beyond
 #: ``MIN_LEAD_S`` would otherwise move the aim behind the ball as it arrives.
 FREEZE_S = 0.15
-#: Foveation error (deg) below which an eye counts as on the ball (saccade latency).
+#: Foveation error (deg) below which an eye counts as on the ball.
 FOVEATED_DEG = 5.0
+#: Eye rotation (deg) that marks a saccade's onset (saccade latency).
+ONSET_DEG = 1.0
 
 
 @dataclass
 class FrameLog:
-    """One vision frame of a shot: time (s since launch), each eye's foveation error and the
-    networks' rotation (deg), head lag (deg), whether the triangulation counted, the chosen limb."""
+    """One vision frame of a shot: time (s since launch), each eye's foveation error, gaze (θ, φ)
+    and the networks' rotation (deg), head lag (deg), whether the triangulation counted, the
+    chosen limb."""
 
     shot: int
     time: float
     error_left: float
     error_right: float
+    gaze_left: tuple
+    gaze_right: tuple
     delta_left: tuple
     delta_right: tuple
     head_lag: float
@@ -373,7 +379,10 @@ class CannonLoop:
             aim_error = float(np.linalg.norm(f.aim.point - true))
         errors = np.array([[x.error_left, x.error_right] for x in f.frames])
         on = np.flatnonzero((errors < FOVEATED_DEG).all(axis=1))
-        latency = float(f.frames[on[0]].time) if len(on) else np.nan
+        gaze = np.array([[*x.gaze_left, *x.gaze_right] for x in f.frames]).reshape(-1, 2, 2)
+        turned = np.linalg.norm(gaze - gaze[0], axis=2)
+        moved = np.flatnonzero((turned >= ONSET_DEG).all(axis=1))
+        latency = float(f.frames[moved[0]].time) if len(moved) else np.nan
         after = errors[on[0]:] if len(on) else errors
         intercepted = (f.touched == shot.aim) if self.passive else (f.limb is not None and f.touched == f.limb)
         return ShotResult(
@@ -396,7 +405,9 @@ class CannonLoop:
             gazes.append(gaze)
             errors.append(_angle(gaze, position - origin))
         lag = _angle(self.body.head_pose()[:3, 2], gazes[0] + gazes[1])
-        return FrameLog(f.shot.index, float(t), errors[0], errors[1], tuple(np.round(delta[0], 3)),
+        return FrameLog(f.shot.index, float(t), errors[0], errors[1],
+                        (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),
+                        tuple(np.round(delta[0], 3)),
                         tuple(np.round(delta[1], 3)), lag, bool(triangulated), f.limb or "")
 
 

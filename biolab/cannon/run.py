@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BiolabError, check_range
-from .loop import STAGES, FrameLog, ShotResult
+from .loop import FOVEATED_DEG, STAGES, FrameLog, ShotResult
 
 #: The issue's bar: share of 100 balls intercepted with the default models.
 BAR = 0.95
@@ -76,7 +76,8 @@ class CannonReport:
             "foveation_error_deg_median_by_time": err,
             "foveation_error_deg_median": _median([s.foveation_error for s in r]),
             "saccade_latency_s_median": _median([s.saccade_latency for s in r]),
-            "foveated_share": float(np.mean([np.isfinite(s.saccade_latency) for s in r])),
+            "foveated_share": float(np.mean([np.isfinite(s.foveation_error) and s.foveation_error < FOVEATED_DEG
+                                             for s in r])),
             "aim_error_m_median": _median([s.aim_error for s in r]),
             "head_lag_deg_mean": float(np.mean([s.head_lag for s in r])),
             "effort_mean_activation": float(np.mean([s.effort for s in r])),
@@ -229,8 +230,8 @@ def _read_shots(out: Path) -> list[ShotResult]:
             row = json.loads(line)
         except json.JSONDecodeError:      # a line cut by a kill: that shot is fired again
             break
-        frames = [FrameLog(**{**f, "delta_left": tuple(f["delta_left"]), "delta_right": tuple(f["delta_right"])})
-                  for f in row.pop("frames")]
+        pairs = ("gaze_left", "gaze_right", "delta_left", "delta_right")
+        frames = [FrameLog(**{**f, **{k: tuple(f[k]) for k in pairs}}) for f in row.pop("frames")]
         results.append(ShotResult(**row, frames=frames))
     # keep only the contiguous run of shots from 0 (what a resume continues)
     kept = []
