@@ -62,20 +62,22 @@ class ReachReport:
         return out
 
 
+def draw_posture(body, group: str, rng: np.random.Generator) -> None:
+    """Reset ``body`` and put ``group`` at rest in a random posture (:func:`~biolab.control.sample_posture`
+    within :data:`SPANS`, joint couplings satisfied, clear of contacts; ``mj_forward`` has run)."""
+    body.reset()
+    sample_posture(body.model, body.data, body.group(group).joints, rng, span=SPANS[group])
+
+
 def draw_start_and_target(body, group: str, rng: np.random.Generator) -> np.ndarray:
     """Draw a reachable target, then put ``group`` at rest in a second random posture; the target.
 
     The target is the end effector's position in a random posture of the group
-    (:func:`~biolab.control.sample_posture` within :data:`SPANS`, joint couplings satisfied,
-    clear of contacts), so it is reachable; the start is the next draw from ``rng``.
+    (:func:`draw_posture`), so it is reachable; the start is the next draw from ``rng``.
     """
-    m, d = body.model, body.data
-    g = body.group(group)
-    body.reset()
-    sample_posture(m, d, g.joints, rng, span=SPANS[group])
-    target = d.site_xpos[g.end_effector_site].copy()
-    body.reset()
-    sample_posture(m, d, g.joints, rng, span=SPANS[group])
+    draw_posture(body, group, rng)
+    target = body.data.site_xpos[body.group(group).end_effector_site].copy()
+    draw_posture(body, group, rng)
     return target
 
 

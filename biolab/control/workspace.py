@@ -34,19 +34,19 @@ def satisfy_joint_equalities(model: mujoco.MjModel, data: mujoco.MjData) -> None
 
 def in_contact(model: mujoco.MjModel, data: mujoco.MjData, joints) -> bool:
     """Whether any body moved by ``joints`` touches another body (after ``mj_forward``)."""
-    bodies = set(model.jnt_bodyid[np.asarray(joints, dtype=int)].tolist())
-    # A joint moves its body and every body below it in the tree.
-    moved = [b for b in range(model.nbody) if any(_descends(model, b, a) for a in bodies)]
-    geoms = set(np.flatnonzero(np.isin(model.geom_bodyid, moved)).tolist())
+    moved = moved_bodies(model, joints)
+    geoms = set(np.flatnonzero(moved[model.geom_bodyid]).tolist())
     return any(c.geom1 in geoms or c.geom2 in geoms for c in data.contact[:data.ncon])
 
 
-def _descends(model, body: int, ancestor: int) -> bool:
-    while body > 0:
-        if body == ancestor:
-            return True
-        body = model.body_parentid[body]
-    return False
+def moved_bodies(model: mujoco.MjModel, joints) -> np.ndarray:
+    """(nbody,) whether ``joints`` move each body: their bodies and every body below them in the tree."""
+    moved = np.zeros(model.nbody, bool)
+    moved[model.jnt_bodyid[np.asarray(joints, dtype=int)]] = True
+    # MuJoCo numbers a body after its parent, so one pass in order reaches every descendant.
+    for b in range(1, model.nbody):
+        moved[b] |= moved[model.body_parentid[b]]
+    return moved
 
 
 def sample_posture(model: mujoco.MjModel, data: mujoco.MjData, joints, rng: np.random.Generator,

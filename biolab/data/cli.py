@@ -1,6 +1,8 @@
-"""``biolab synth foveation`` and ``biolab synth motor``: the command line of :mod:`biolab.data`."""
+"""``biolab synth foveation``, ``biolab synth motor`` and ``biolab synth limb``: the command line of :mod:`biolab.data`."""
 
 from __future__ import annotations
+
+import numpy as np
 
 from ..cli import params
 
@@ -45,8 +47,31 @@ def cmd_synth_motor(args) -> None:
           f"{f['voluntary'] - f['muscles']}, reflex inputs {f['reflex']}, {f['muscles']} muscles; chunk {group.attrs['chunk']}")
 
 
+def cmd_synth_limb(args) -> None:
+    import sys
+
+    from .limb import LAYOUT, LimbSynthConfig, synthesize_limb
+    from .store import open_dataset
+
+    foveation = None if args.foveation is None else tuple(args.foveation.split(","))
+    cfg = LimbSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, spp=args.spp, foveation=foveation,
+                          saccades=args.saccades, perturb_deg=args.perturb_deg)
+    try:
+        synthesize_limb(args.output, args.n, cfg)
+    except KeyboardInterrupt:
+        print(f"biolab: {open_dataset(args.output, layout=LAYOUT).attrs['n']} samples complete in {args.output}; "
+              "run the same command to resume", file=sys.stderr)
+        raise
+    group = open_dataset(args.output, layout=LAYOUT)
+    n = int(group.attrs["n"])
+    fix = np.asarray(group["fixation_error"][:n])
+    print(f"{args.output}: {n} {args.complex} samples, ONVs {tuple(group['onv'].shape[1:])} float16, "
+          f"chunk {group.attrs['chunk']}; |label| median {100 * np.median(np.linalg.norm(group['label'][:n], axis=1)):.1f} cm, "
+          f"fixation error median {np.median(fix):.2f} deg ({group.attrs['foveation']['mode']} foveation)")
+
+
 def add_commands(sub) -> None:
-    """Add ``synth foveation`` and ``synth motor`` to the ``biolab`` parser."""
+    """Add ``synth foveation``, ``synth motor`` and ``synth limb`` to the ``biolab`` parser."""
     from .foveation import DEFAULT_CHUNK
     from .synthesis import DEFAULT_BATCH, DEFAULT_LAYOUT, DEFAULT_SCENE, DEFAULT_SPP
 
@@ -83,3 +108,22 @@ def add_commands(sub) -> None:
     p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
                    help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
     p.set_defaults(func=cmd_synth_motor)
+
+    from .limb import COMPLEXES as LIMBS, DEFAULTS as LIMB
+
+    p = synth.add_parser("limb", help="both eyes' ONVs of a foveated red sphere and a limb articulated towards it, "
+                                      "labelled end effector minus target (m)")
+    p.add_argument("--complex", required=True, metavar="LIMB", help=", ".join(LIMBS))
+    p.add_argument("--n", type=int, required=True, help="samples in total (a rerun resumes or extends)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
+    p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")
+    p.add_argument("--chunk", type=int, default=LIMB["chunk"], help=f"samples per chunk (default {LIMB['chunk']})")
+    p.add_argument("--spp", type=int, default=LIMB["spp"], help=f"samples per photoreceptor (default {LIMB['spp']})")
+    p.add_argument("--foveation", metavar="MODEL_LEFT,MODEL_RIGHT",
+                   help="foveate with trained foveation DNNs (one may be empty: that eye turns ideally); "
+                        "default: ideal foveation")
+    p.add_argument("--saccades", type=int, default=LIMB["saccades"],
+                   help=f"with --foveation: saccades per sample (default {LIMB['saccades']})")
+    p.add_argument("--perturb-deg", type=float, default=LIMB["perturb_deg"],
+                   help=f"with --foveation: largest start-gaze error, degrees (default {LIMB['perturb_deg']:g})")
+    p.set_defaults(func=cmd_synth_limb)
