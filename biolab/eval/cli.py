@@ -1,4 +1,4 @@
-"""``biolab eval foveation`` and ``biolab eval motor``: the command line of :mod:`biolab.eval`."""
+"""``biolab eval foveation``, ``biolab eval motor`` and ``biolab eval limb``: the command line of :mod:`biolab.eval`."""
 
 from __future__ import annotations
 
@@ -64,8 +64,18 @@ def cmd_eval_motor(args) -> None:
     print(f"wrote {args.output}/motor_eval.json and .md")
 
 
+def cmd_eval_limb(args) -> None:
+    from ..train import load_model
+    from .limb import evaluate_limb
+
+    models = [None if p in ("-", "none") else load_model(p) for p in (args.model_left, args.model_right)]
+    table = evaluate_limb(models[0], models[1], args.data, n=args.n, out_dir=args.output)
+    print(table.markdown())
+    print(f"wrote {args.output}/limb_eval.json, .md and .png")
+
+
 def add_commands(sub) -> None:
-    """Add ``eval foveation`` and ``eval motor`` to the ``biolab`` parser."""
+    """Add ``eval foveation``, ``eval motor`` and ``eval limb`` to the ``biolab`` parser."""
     from .foveation import DEFAULT_N, DEFAULT_SACCADES, DEFAULT_SEED
 
     ev = sub.add_parser("eval", help="evaluate trained networks").add_subparsers(dest="task", required=True)
@@ -97,3 +107,14 @@ def add_commands(sub) -> None:
                    help="diagnostic: the first reach of each training chunk instead of unseen targets")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")
     p.set_defaults(func=cmd_eval_motor)
+
+    from .limb import DEFAULT_N as LIMB_N
+
+    p = ev.add_parser("limb", help="limb vision DNNs on unseen samples: error per axis, depth, left/right/both")
+    p.add_argument("model_left", metavar="MODEL_LEFT", help="left-eye model file (biolab train limb --eye left), or - for none")
+    p.add_argument("model_right", metavar="MODEL_RIGHT", help="right-eye model file of the same complex, or - for none")
+    p.add_argument("data", metavar="DATA_OR_NEW_SEED",
+                   help="a limb dataset made with another seed, or a new seed (samples are synthesised into OUT)")
+    p.add_argument("--n", type=int, default=LIMB_N, help=f"samples (default {LIMB_N})")
+    p.add_argument("-o", "--output", default="out/eval_limb", help="output folder")
+    p.set_defaults(func=cmd_eval_limb)

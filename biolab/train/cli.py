@@ -1,4 +1,4 @@
-"""``biolab train foveation``, ``biolab train motor`` and ``biolab experiments`` (the paper's Section 7)."""
+"""``biolab train foveation``, ``biolab train limb``, ``biolab train motor`` and ``biolab experiments`` (the paper's Section 7)."""
 
 from __future__ import annotations
 
@@ -24,9 +24,24 @@ def cmd_train_motor(args) -> None:
         print(f"{part}: {path}")
 
 
+#: ``biolab train TASK``: the dataset format each vision task trains on, and the command that makes one.
+VISION_TASKS = {"foveation": ("biolab.foveation/1", "biolab synth foveation --n N -o DIR"),
+                "limb": ("biolab.limb/1", "biolab synth limb --complex left_arm --n N -o DIR")}
+
+
 def cmd_train(args) -> None:
+    from pathlib import Path
+
+    from ..errors import BiolabError
+    from .motor import open_training_data
     from .trainer import fit
 
+    fmt, make = VISION_TASKS[args.task]
+    if not Path(args.data).is_dir():
+        raise BiolabError(f"no dataset at {args.data}; make one with `{make}`")
+    found = open_training_data(args.data, args.eye).attrs.get("format")
+    if found != fmt:
+        raise BiolabError(f"{args.data} is a {found} dataset, not {fmt}; make one with `{make}`")
     net = _net(args) or {}
     path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
                batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
@@ -34,12 +49,9 @@ def cmd_train(args) -> None:
     print(f"best model: {path}")
 
 
-def add_commands(sub) -> None:
-    """Add ``train`` and ``experiments`` to the ``biolab`` command's subparsers."""
-    p = sub.add_parser("train", help="train a vision DNN (Adam, MSE, early stopping; resumable)")
-    tasks = p.add_subparsers(dest="task", required=True)
-    t = tasks.add_parser("foveation", help="train a foveation DNN: ONV → (Δθ, Δφ) in degrees")
-    t.add_argument("data", metavar="DATA", help="dataset folder written by `biolab synth foveation`")
+def _vision_task(tasks, name: str, help: str, synth: str) -> None:
+    t = tasks.add_parser(name, help=help)
+    t.add_argument("data", metavar="DATA", help=f"dataset folder written by `{synth}`")
     t.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="run folder: checkpoint.pt, model.pt (best), log.csv, val_mse.png")
     t.add_argument("--eye", choices=("left", "right"), default="left")
@@ -58,6 +70,15 @@ def add_commands(sub) -> None:
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the run in OUT from its last epoch")
     t.set_defaults(func=cmd_train)
+
+
+def add_commands(sub) -> None:
+    """Add ``train`` and ``experiments`` to the ``biolab`` command's subparsers."""
+    p = sub.add_parser("train", help="train a vision DNN (Adam, MSE, early stopping; resumable)")
+    tasks = p.add_subparsers(dest="task", required=True)
+    _vision_task(tasks, "foveation", "train a foveation DNN: ONV → (Δθ, Δφ) in degrees", "biolab synth foveation")
+    _vision_task(tasks, "limb", "train a limb vision DNN: one eye's ONV → (Δx, Δy, Δz) end effector minus target, m",
+                 "biolab synth limb")
 
     t = tasks.add_parser("motor", help="train a limb's voluntary DNN, then its reflex DNN on the residual")
     t.add_argument("data", metavar="DATA", help="dataset folder written by `biolab synth motor`")

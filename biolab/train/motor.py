@@ -110,13 +110,15 @@ class MotorData(ChunkedData):
 
 
 def open_training_data(path, part: str, base_model=None) -> ChunkedData:
-    """The dataset at ``path`` for network ``part``, whatever its kind (foveation or motor).
+    """The dataset at ``path`` for network ``part``, whatever its kind (foveation, limb vision or motor).
 
-    ``part`` is the eye (``left``/``right``) of a foveation dataset, the network
+    ``part`` is the eye (``left``/``right``) of a foveation or limb vision dataset, the network
     (``voluntary``/``reflex``) of a motor dataset.
     """
     from .dataset import FORMAT as FOVEATION_FORMAT
     from .dataset import FoveationData
+    from .limb import FORMAT as LIMB_FORMAT
+    from .limb import LimbData
 
     fmt = None
     try:
@@ -128,7 +130,9 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
     if fmt == FORMAT:
         return MotorData(path, part, base_model)
     if base_model is not None:
-        raise BiolabError(f"{path} is a {FOVEATION_FORMAT} dataset; a base model applies to motor reflex networks only")
+        raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; a base model applies to motor reflex networks only")
+    if fmt == LIMB_FORMAT:
+        return LimbData(path, eye=part)
     return FoveationData(path, eye=part)
 
 

@@ -1,7 +1,8 @@
-"""``fit``: train a DNN on a foveation or motor dataset, resumably, on any device, data-parallel.
+"""``fit``: train a DNN on a foveation, limb vision or motor dataset, resumably, on any device, data-parallel.
 
 The dataset says what is learnt (:func:`~biolab.train.motor.open_training_data`): a foveation
-set gives one eye's ONVs → (Δθ, Δφ) degrees, a motor set one complex's voluntary or reflex inputs
+set gives one eye's ONVs → (Δθ, Δφ) degrees, a limb vision set one eye's ONVs → (Δx, Δy, Δz)
+metres (:mod:`biolab.train.limb`), a motor set one complex's voluntary or reflex inputs
 → activation changes (:mod:`biolab.train.motor`); the network is a
 :class:`~biolab.nets.VisionDNN` of the sizes the data and ``net`` give, inside a
 :class:`~biolab.nets.ScaledNet`.
@@ -59,13 +60,13 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     Parameters
     ----------
     dataset_dir
-        A ``biolab.foveation/1`` zarr dataset (``biolab synth foveation``) or a ``biolab.motor/1``
-        one (``biolab synth motor``).
+        A ``biolab.foveation/1`` zarr dataset (``biolab synth foveation``), a ``biolab.limb/1``
+        one (``biolab synth limb``) or a ``biolab.motor/1`` one (``biolab synth motor``).
     out_dir
         Where the checkpoint, best model, log and plot go (see the module docstring).
     eye
-        Which network of the dataset: for foveation ``"left"`` or ``"right"``, whose ONVs and
-        labels to learn; for motor data ``"voluntary"`` or ``"reflex"``.
+        Which network of the dataset: for foveation and limb vision ``"left"`` or ``"right"``,
+        whose ONVs (and labels) to learn; for motor data ``"voluntary"`` or ``"reflex"``.
     net
         :class:`~biolab.nets.VisionDNN` keywords (``hidden``, ``activation``, ``init``); the input
         and output sizes come from the data; ``seed`` defaults to ``seed``. Default: the paper's.
