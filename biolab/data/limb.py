@@ -42,6 +42,7 @@ logic and chunk writer are the foveation data's (:mod:`biolab.data.store`).
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from dataclasses import dataclass
@@ -330,6 +331,15 @@ class LimbSampler:
 
     def attrs(self) -> dict:
         return self.cfg.attrs(self.body, self.features)
+
+    def for_config(self, cfg: LimbSynthConfig) -> "LimbSampler":
+        """A sampler of ``cfg`` sharing this one's body, scene and compiled kernels where it can
+        (same spp and foveation: another seed, chunk or complex)."""
+        if (cfg.spp, cfg.foveation) != (self.cfg.spp, self.cfg.foveation):
+            return LimbSampler(cfg, self.body)
+        other = copy.copy(self)
+        other.cfg = cfg
+        return other
 
     def render(self, seed: int, out: np.ndarray | None = None) -> np.ndarray:
         """Both eyes' ONVs (2, F) of the body's current state (pose sync, one kernel call)."""
