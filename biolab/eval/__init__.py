@@ -1,4 +1,5 @@
-"""Evaluation: closed-loop foveation of unseen targets, networks against non-learned baselines.
+"""Evaluation: closed-loop foveation of unseen targets, networks against non-learned baselines; the
+limb vision DNNs' error table and :class:`LimbVision`, their interface to the control loop (:mod:`biolab.eval.limb`).
 
 >>> from biolab.eval import evaluate
 >>> from biolab.train import load_model
@@ -7,6 +8,7 @@
 
 from .baseline import CentroidBaseline, eye_frame_directions
 from .foveation import closed_loop, evaluate, markdown, network_policy, plot, renderer_for, summarise
+from .limb import LimbEval, LimbVision, evaluate_limb
 
-__all__ = ["CentroidBaseline", "closed_loop", "evaluate", "eye_frame_directions", "markdown", "network_policy",
+__all__ = ["CentroidBaseline", "LimbEval", "LimbVision", "closed_loop", "evaluate", "evaluate_limb", "eye_frame_directions", "markdown", "network_policy",
            "plot", "renderer_for", "summarise"]
