@@ -7,8 +7,9 @@ sphere"):
 1. the seated body (:func:`biolab.body.build_body`) and a reachable target: the end effector's
    position in a random posture of the complex (:func:`biolab.control.evaluate.draw_posture`, as
    the teacher's reaches draw targets), kept only if both eyes can turn onto it within their
-   joint ranges less :data:`EYE_MARGIN_DEG` (the head does not turn yet, so the many arm
-   targets far to the side and most foot targets below the eyes' range are drawn again);
+   joint ranges less :data:`EYE_MARGIN_DEG` (the head does not turn yet, so the arm targets far
+   to the side and the foot targets below the eyes' range, about two thirds of the draws of
+   every limb, are drawn again);
 2. the limb "articulated towards it": a second random posture (the start of a reach) and the
    complex's joints a share ``s`` (uniform in [0, 1]) of the way from it to the target's
    posture, couplings satisfied, so the discrepancy ranges from a whole reach to zero;
@@ -58,7 +59,7 @@ COMPLEXES = ("left_arm", "right_arm", "left_leg", "right_leg")
 DEFAULTS = dict(chunk=128, spp=1, saccades=3, perturb_deg=10.0)
 #: The target must lie this far inside both eyes' joint ranges (degrees) to be drawn.
 EYE_MARGIN_DEG = 2.0
-#: Target draws per sample before giving up (legs accept about one in six: most feet lie below the eyes' range).
+#: Target draws per sample before giving up (about a third of every limb's draws are foveatable).
 ATTEMPTS = 400
 LABEL_DEFINITION = ("(dx, dy, dz) = end effector (site_xpos of the complex's end-effector site) minus the "
                     "target sphere's centre, metres, MuJoCo world frame (z up)")
