@@ -146,6 +146,9 @@ def test_eval_table_against_direct_computation(dataset, unseen, tmp_path):
     assert r["both"]["3d"]["median_cm"] == pytest.approx(100 * np.median(np.linalg.norm(err, axis=1)), rel=1e-4)
     assert r["both"]["depth"]["p95_cm"] == pytest.approx(100 * np.percentile(depth, 95), rel=1e-4)
     assert r["left"]["z"]["median_cm"] == pytest.approx(100 * np.median(np.abs(est[0][:, 2] - a["label"][:, 2])), rel=1e-4)
+    near = np.linalg.norm(a["label"], axis=1) < 0.10
+    assert r["both"]["3d_near"]["count"] == near.sum() > 0
+    assert r["both"]["3d_near"]["median_cm"] == pytest.approx(100 * np.median(np.linalg.norm(err[near], axis=1)), rel=1e-4)
     mean = left.out_mean.numpy()
     assert r["baseline"]["x"]["median_cm"] == pytest.approx(100 * np.median(np.abs(mean[0] - a["label"][:, 0])), rel=1e-4)
     assert abs(r["baseline"]["y"]["r2"]) < 1.0 and r["baseline"]["y"]["r2"] <= 0.0 + 1e-9

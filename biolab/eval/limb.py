@@ -31,6 +31,8 @@ METHODS = ("left", "right", "both", "baseline")
 METHOD_NAMES = {"left": "left eye", "right": "right eye", "both": "both eyes (mean)",
                 "baseline": "training mean (no vision)"}
 AXES = ("x", "y", "z", "depth", "across", "3d")
+#: The "near" row: samples whose true discrepancy is shorter (m), where a reach ends and the estimate matters most.
+NEAR_M = 0.10
 
 
 def _complex_of(model) -> str:
@@ -145,8 +147,10 @@ def errors(estimate: np.ndarray, label: np.ndarray, target: np.ndarray, eyes: np
             "across": np.linalg.norm(e - depth[:, None] * sight, axis=1), "3d": np.linalg.norm(e, axis=1)}
 
 
-def _summary(err: dict, truth: dict) -> dict:
-    out = {}
+def _summary(err: dict, truth: dict, near: np.ndarray) -> dict:
+    out = {"3d_near": {"median_cm": 100 * float(np.median(err["3d"][near])) if near.any() else None,
+                       "p95_cm": 100 * float(np.percentile(err["3d"][near], 95)) if near.any() else None,
+                       "count": int(near.sum())}}
     for axis in AXES:
         a = np.abs(err[axis])
         row = {"median_cm": 100 * float(np.median(a)), "p95_cm": 100 * float(np.percentile(a, 95))}
@@ -166,7 +170,8 @@ class LimbEval:
     result:
         The JSON-ready dict: ``complex``, ``n``, ``data`` (its folder and seed), ``trained_on``,
         ``methods`` ({method: {axis: {median_cm, p95_cm[, r2]}}}), ``label`` (the labels' own
-        median and 95th percentile magnitude per axis, cm), ``fixation_error_median_deg``.
+        median and 95th percentile magnitude per axis, cm), ``fixation_error_median_deg``; each
+        method's ``3d_near`` is its 3D error on the samples whose true discrepancy is under ``near_m``.
     estimates:
         {method: (n, 3)} the estimates, and ``label``/``target``/``eyes`` arrays, for plots.
     """
@@ -199,6 +204,10 @@ class LimbEval:
             lab = r["label"].get(axis)
             cells.append("—" if lab is None else f"{lab['median_cm']:.1f} / {lab['p95_cm']:.1f}")
             lines.append(f"| {names[axis]} | " + " | ".join(cells) + " |")
+        near = [r["methods"][c]["3d_near"] for c in cols]
+        if near[0]["count"]:
+            lines.append(f"| 3D error, true discrepancy under {100 * r['near_m']:.0f} cm ({near[0]['count']} samples) | "
+                         + " | ".join(f"{s['median_cm']:.1f} / {s['p95_cm']:.1f}" for s in near) + " | — |")
         lines += ["", f"Fixation error of the eyes when rendered: median {r['fixation_error_median_deg']:.2f}° "
                   f"({r['foveation']} foveation). Models trained on {r['trained_on']}."]
         return "\n".join(lines)
@@ -348,7 +357,8 @@ def evaluate_limb(model_left, model_right, data_or_seed, n: int = DEFAULT_N, out
               "foveation": data.attrs["foveation"]["mode"],
               "fixation_error_median_deg": float(np.median(np.asarray(g["fixation_error"][:n]))),
               "models": {e: {k: m.meta.get(k) for k in ("eye", "best", "epochs_run", "stopped")} for e, m in models.items()},
-              "methods": {m: _summary(errors(est[m], label, target, eyes), truth_signed)
+              "near_m": NEAR_M,
+              "methods": {m: _summary(errors(est[m], label, target, eyes), truth_signed, truth["3d"] < NEAR_M)
                           for m in METHODS if m in est},
               "label": {k: {"median_cm": 100 * float(np.median(np.abs(v))), "p95_cm": 100 * float(np.percentile(np.abs(v), 95))}
                         for k, v in truth.items()}}
