@@ -64,10 +64,10 @@ def cmd_synth_limb(args) -> None:
         raise
     group = open_dataset(args.output, layout=LAYOUT)
     n = int(group.attrs["n"])
-    fix = np.asarray(group["fixation_error"][:n])
+    fix = np.median(np.asarray(group["fixation_error"][:n]), axis=0)
     print(f"{args.output}: {n} {args.complex} samples, ONVs {tuple(group['onv'].shape[1:])} float16, "
-          f"chunk {group.attrs['chunk']}; |label| median {100 * np.median(np.linalg.norm(group['label'][:n], axis=1)):.1f} cm, "
-          f"fixation error median {np.median(fix):.2f} deg ({group.attrs['foveation']['mode']} foveation)")
+          f"chunk {group.attrs['chunk']}; |label| median {100 * np.median(np.linalg.norm(group['label'][:n], axis=1)):.1f} cm; "
+          f"fixation error median left {fix[0]:.2f} deg, right {fix[1]:.2f} deg ({group.attrs['foveation']['mode']} foveation)")
 
 
 def add_commands(sub) -> None:
