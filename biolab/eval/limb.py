@@ -170,7 +170,8 @@ class LimbEval:
     result:
         The JSON-ready dict: ``complex``, ``n``, ``data`` (its folder and seed), ``trained_on``,
         ``methods`` ({method: {axis: {median_cm, p95_cm[, r2]}}}), ``label`` (the labels' own
-        median and 95th percentile magnitude per axis, cm), ``fixation_error_median_deg``; each
+        median and 95th percentile magnitude per axis, cm), ``fixation_error_median_deg`` (left,
+        right); each
         method's ``3d_near`` is its 3D error on the samples whose true discrepancy is under ``near_m``.
     estimates:
         {method: (n, 3)} the estimates, and ``label``/``target``/``eyes`` arrays, for plots.
@@ -208,7 +209,8 @@ class LimbEval:
         if near[0]["count"]:
             lines.append(f"| 3D error, true discrepancy under {100 * r['near_m']:.0f} cm ({near[0]['count']} samples) | "
                          + " | ".join(f"{s['median_cm']:.1f} / {s['p95_cm']:.1f}" for s in near) + " | — |")
-        lines += ["", f"Fixation error of the eyes when rendered: median {r['fixation_error_median_deg']:.2f}° "
+        fix = r["fixation_error_median_deg"]
+        lines += ["", f"Fixation error of the eyes when rendered, median: left {fix[0]:.2f}°, right {fix[1]:.2f}° "
                   f"({r['foveation']} foveation). Models trained on {r['trained_on']}."]
         return "\n".join(lines)
 
@@ -355,7 +357,7 @@ def evaluate_limb(model_left, model_right, data_or_seed, n: int = DEFAULT_N, out
     result = {"complex": data.attrs["complex"], "n": n, "data": str(path), "seed": int(data.attrs["seeds"]["data"]),
               "trained_on": f"{attrs['n']} samples of seed {attrs['seeds']['data']}",
               "foveation": data.attrs["foveation"]["mode"],
-              "fixation_error_median_deg": float(np.median(np.asarray(g["fixation_error"][:n]))),
+              "fixation_error_median_deg": np.median(np.asarray(g["fixation_error"][:n], float), axis=0).tolist(),
               "models": {e: {k: m.meta.get(k) for k in ("eye", "best", "epochs_run", "stopped")} for e, m in models.items()},
               "near_m": NEAR_M,
               "methods": {m: _summary(errors(est[m], label, target, eyes), truth_signed, truth["3d"] < NEAR_M)
