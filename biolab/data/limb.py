@@ -172,12 +172,12 @@ def _limits(body) -> dict:
     return {k: np.degrees(m.jnt_range[j]) for k, j in body.eye_joints.items()}
 
 
-def _clip(body, side: str, theta: float, phi: float, limits: dict, margin: float = 0.0) -> tuple[float, float]:
-    # rounded inwards, so the clipped angle passes set_gaze's range check
+def _clip(side: str, theta: float, phi: float, limits: dict) -> tuple[float, float]:
+    """(θ, φ) clipped to the eye's joint ranges, rounded inwards so that set_gaze's range check passes."""
     out = []
     for a, v in (("theta", theta), ("phi", phi)):
         lo, hi = limits[(side, a)]
-        out.append(float(np.clip(v, np.ceil((lo + margin) * 1e6) / 1e6, np.floor((hi - margin) * 1e6) / 1e6)))
+        out.append(float(np.clip(v, np.ceil(lo * 1e6) / 1e6, np.floor(hi * 1e6) / 1e6)))
     return out[0], out[1]
 
 
@@ -280,17 +280,29 @@ class FoveationDNNs:
                                   f"{a['seeds']['retina']}, the body's eyes have {eye.layout!r} seed {eye.seed}")
 
     def foveate(self, body, target, render, perturb, saccades: int) -> None:
-        """Start each eye ``perturb`` ((2, 2) degrees) off the target, then saccade ``saccades`` times.
+        """Start each eye with a model off the target, then saccade ``saccades`` times.
 
-        ``render()`` returns both eyes' current ONVs (2, F).
+        Parameters
+        ----------
+        body:
+            The :class:`~biolab.body.Body`, its eyes turned here (``set_gaze``, within their ranges).
+        target:
+            The world point to foveate (m).
+        render:
+            ``render()`` → both eyes' current ONVs (2, F) of the live scene.
+        perturb:
+            (2, 2) (Δθ, Δφ) degrees per eye added to the ideal start gaze (eyes without a model
+            are turned onto the target exactly).
+        saccades:
+            How many times each network's output turns its eye.
         """
         import torch
 
         limits = _limits(body)
         angles = {e.side: e.angles_to(target) for e in body.eyes()}
         for i, side in enumerate(("left", "right")):
-            body.set_gaze(*_clip(body, side, *(np.add(angles[side], perturb[i]) if side in self.models
-                                              else angles[side]), limits), side=side)
+            start = np.add(angles[side], perturb[i]) if side in self.models else angles[side]
+            body.set_gaze(*_clip(side, *start, limits), side=side)
         for _ in range(saccades):
             onv = render()
             eyes = {e.side: e for e in body.eyes()}
@@ -301,7 +313,7 @@ class FoveationDNNs:
                     x = torch.from_numpy(np.asarray(onv[i], dtype=np.float32))[None]
                     dtheta, dphi = self.models[side](x)[0].tolist()
                 e = eyes[side]
-                body.set_gaze(*_clip(body, side, e.theta + dtheta, e.phi + dphi, limits), side=side)
+                body.set_gaze(*_clip(side, e.theta + dtheta, e.phi + dphi, limits), side=side)
 
 
 class LimbSampler:

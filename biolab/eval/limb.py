@@ -155,7 +155,7 @@ def _summary(err: dict, truth: dict, near: np.ndarray) -> dict:
         a = np.abs(err[axis])
         row = {"median_cm": 100 * float(np.median(a)), "p95_cm": 100 * float(np.percentile(a, 95))}
         if axis in truth:
-            # R² against the labels' own spread on these samples: 0 is what a constant estimate gets.
+            # R² against the labels' own spread on these samples: 0 is what their own mean gets.
             t = truth[axis]
             row["r2"] = float(1 - np.sum(err[axis] ** 2) / max(np.sum((t - t.mean()) ** 2), 1e-30))
         out[axis] = row
