@@ -115,6 +115,6 @@ def add_commands(sub) -> None:
     p.add_argument("model_right", metavar="MODEL_RIGHT", help="right-eye model file of the same complex, or - for none")
     p.add_argument("data", metavar="DATA_OR_NEW_SEED",
                    help="a limb dataset made with another seed, or a new seed (samples are synthesised into OUT)")
-    p.add_argument("--n", type=int, default=LIMB_N, help=f"samples (default {LIMB_N})")
+    p.add_argument("--n", type=int, help=f"samples (default: all of DATA, or {LIMB_N} new ones)")
     p.add_argument("-o", "--output", default="out/eval_limb", help="output folder")
     p.set_defaults(func=cmd_eval_limb)

@@ -295,7 +295,7 @@ def _eval_data(models: dict, data_or_seed, n: int, out_dir, progress: bool) -> P
     return synthesize_limb(Path(out_dir) / f"data_seed{seed}", n, cfg, progress=progress)
 
 
-def evaluate_limb(model_left, model_right, data_or_seed, n: int = DEFAULT_N, out_dir=None,
+def evaluate_limb(model_left, model_right, data_or_seed, n: int | None = None, out_dir=None,
                   progress: bool = True) -> LimbEval:
     """Measure a complex's limb vision DNNs on samples they never saw.
 
@@ -309,7 +309,8 @@ def evaluate_limb(model_left, model_right, data_or_seed, n: int = DEFAULT_N, out
         new seed: ``n`` samples of the training data's configuration are synthesised with it
         into ``out_dir/data_seed<seed>`` (resumable).
     n:
-        Samples to evaluate (the dataset's first ``n``; at most what it holds).
+        Samples to evaluate: the dataset's first ``n`` (default all), or ``n`` new ones (default
+        :data:`DEFAULT_N`).
     out_dir:
         Where ``limb_eval.json``, ``limb_eval.md`` and ``limb_eval.png`` go (and new samples); None:
         nothing written (a dataset folder must then be given).
@@ -331,9 +332,11 @@ def evaluate_limb(model_left, model_right, data_or_seed, n: int = DEFAULT_N, out
             raise BiolabError(f"the {eye} model was trained on the {m.meta.get('eye')!r} eye; give MODEL_LEFT MODEL_RIGHT")
     if len(set(complexes.values())) != 1:
         raise BiolabError(f"the models estimate different complexes ({complexes}); evaluate one complex at a time")
-    n = check_range("eval limb", "n", n, 1, 10**8, integer=True)
-    path = _eval_data(models, data_or_seed, n, out_dir, progress)
+    if n is not None:
+        n = check_range("eval limb", "n", n, 1, 10**8, integer=True)
+    path = _eval_data(models, data_or_seed, n or DEFAULT_N, out_dir, progress)
     data = LimbData(path)
+    n = data.n if n is None else n
     if data.n < n:
         raise BiolabError(f"{path} holds {data.n} complete samples; ask for at most --n {data.n}")
     vision = LimbVision({(e, complexes[e]): m for e, m in models.items()})
