@@ -34,16 +34,20 @@ def satisfy_joint_equalities(model: mujoco.MjModel, data: mujoco.MjData) -> None
 
 def in_contact(model: mujoco.MjModel, data: mujoco.MjData, joints) -> bool:
     """Whether any body moved by ``joints`` touches another body (after ``mj_forward``)."""
-    # A joint moves its body and every body below it in the tree; MuJoCo numbers parents
-    # before children, so one pass in body order marks the whole subtree.
-    moved = np.zeros(model.nbody, dtype=bool)
-    moved[model.jnt_bodyid[np.asarray(joints, dtype=int)]] = True
-    parent = model.body_parentid
-    for b in range(1, model.nbody):
-        moved[b] |= moved[parent[b]]
+    moved = moved_bodies(model, joints)
     if not data.ncon:
         return False
     return bool(moved[model.geom_bodyid[data.contact.geom[:data.ncon]]].any())
+
+
+def moved_bodies(model: mujoco.MjModel, joints) -> np.ndarray:
+    """(nbody,) whether ``joints`` move each body: their bodies and every body below them in the tree."""
+    moved = np.zeros(model.nbody, bool)
+    moved[model.jnt_bodyid[np.asarray(joints, dtype=int)]] = True
+    # MuJoCo numbers a body after its parent, so one pass in order reaches every descendant.
+    for b in range(1, model.nbody):
+        moved[b] |= moved[model.body_parentid[b]]
+    return moved
 
 
 def sample_posture(model: mujoco.MjModel, data: mujoco.MjData, joints, rng: np.random.Generator,
