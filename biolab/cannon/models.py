@@ -21,10 +21,11 @@ import os
 from pathlib import Path
 
 #: The reduced-scale recipe of the default networks: 100,000 body-scene pairs (the paper used
-#: 1M sphere pairs), the paper's network, 4 epochs per eye.
+#: 1M sphere pairs), the paper's network, 2 epochs per eye (in a 4-epoch run on the same data
+#: the validation MSE was best at epoch 2 for the left eye and epoch 1 for the right: README).
 RECIPE = {
     "synth": {"n": 100000, "seed": 0, "spp": 1, "batch": 32, "chunk": 256, "scene": "body"},
-    "train": {"epochs": 4, "batch": 256, "lr": 3e-4, "lr_decay": 1e-4, "seed": 0, "patience": 10},
+    "train": {"epochs": 2, "batch": 256, "lr": 3e-4, "lr_decay": 1e-4, "seed": 0, "patience": 10},
 }
 #: A tiny recipe of the same code path (a 288-photoreceptor retina, a 16-8 network): for tests
 #: and notebooks on a fresh machine, seconds to make; its networks do not foveate.
