@@ -316,6 +316,7 @@ class CannonLoop:
             if p is not None:
                 if f.limb is None:
                     f.limb, f.plan_time = p.complex, t
+                    f.desired = self.hold[f.limb]
                     start = d.site_xpos[body.group(f.limb).end_effector_site].copy()
                 elif np.linalg.norm(p.point - f.path.goal) > REPLAN_M:
                     start = f.path.at(t - f.path_t0)[0]
@@ -346,18 +347,19 @@ class CannonLoop:
         tic = clock()
         mujoco.mj_step1(m, d)
         tac = clock()
-        if f.head is None:
-            d.ctrl[self.neck] = self.tone
-        else:
+        if f.head is not None:
             f.head.control(d, f.head_gaze)
+        if f.head is None or not np.isfinite(d.ctrl[self.neck]).all():
+            # SciPy's BVLS can return NaN on a degenerate step (seen once in 10 shots): tone then
+            d.ctrl[self.neck] = self.tone
         toc = clock()
         if f.limb is not None:
             muscles = self.teachers[f.limb].actuators
             if f.steps % self.motor_steps == 0:
                 cmd = self.teachers[f.limb].command(d, *f.path.at(d.time - f.t_launch - f.path_t0))
-                d.ctrl[muscles], f.desired = cmd.ctrl, cmd.solution.activation
-            else:
-                d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
+                if np.isfinite(cmd.solution.activation).all():
+                    f.desired = cmd.solution.activation
+            d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
         tuc = clock()
         mujoco.mj_step2(m, d)
         f.stages["physics"] += (tac - tic) + (clock() - tuc)

@@ -19,7 +19,7 @@ from ..errors import check_range
 
 #: Defaults of the video, in one place: pixels of the external view and of each retina panel,
 #: samples per pixel, vision frames per video frame.
-VIDEO = dict(size=(360, 270), retina=270, spp=4, stride=2)
+VIDEO = dict(size=(360, 270), retina=270, spp=8, stride=2)
 
 
 class VideoRecorder:

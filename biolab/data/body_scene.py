@@ -31,6 +31,7 @@ import numpy as np
 
 from ..errors import BiolabError, check_range
 from ..eye import poses as eye_poses
+from .synthesis import render_calls
 from .targets import TargetRanges
 
 #: The scene name that selects this renderer in :class:`biolab.data.SynthConfig`.
@@ -134,23 +135,14 @@ class BodyPairRenderer:
             An (m, 2, F) array to fill.
         """
         target, gaze = np.asarray(target, float), np.asarray(gaze, float)
-        m, per = len(target), self.pairs_per_call
-        calls = -(-m // per)
-        if len(seeds) < calls:
-            raise BiolabError(f"{m} pairs need {calls} render seeds; got {len(seeds)}")
-        if out is None:
-            out = np.empty((m, 2, self.features), dtype=np.float32)
-        elif out.shape != (m, 2, self.features) or not out.flags.c_contiguous:
-            raise BiolabError(f"out has shape {out.shape}; it must be a C-contiguous {(m, 2, self.features)}")
-        for c in range(calls):
-            s = slice(c * per, min(m, (c + 1) * per))
-            k = s.stop - s.start
+        out, calls = render_calls(len(target), self.pairs_per_call, self.features, seeds, out)
+        per = self.pairs_per_call
+        for c, s, idx in calls:
             if not np.allclose(target[s], target[s.start]):
                 raise BiolabError("body scene: the pairs of one render call must share their target; "
                                   "draw them with sample_targets(share=pairs_per_call)")
             self._pose_body(np.random.default_rng(int(seeds[c])), target[s.start])
-            idx = np.r_[np.arange(s.start, s.stop), np.full(per - k, s.start)]
             g = gaze[idx].reshape(-1, 2)
             poses = eye_poses(np.tile(self._positions, (per, 1)), g[:, 0], g[:, 1], self.head)
-            self.renderer.render_array(poses, seed=int(seeds[c]), out=out[s].reshape(2 * k, -1))
+            self.renderer.render_array(poses, seed=int(seeds[c]), out=out[s].reshape(2 * (s.stop - s.start), -1))
         return out

@@ -122,19 +122,29 @@ class PairRenderer:
         """
         if color is not None:
             self.set_color(color)
-        m, per = len(radius), self.pairs_per_call
-        calls = -(-m // per)
-        if len(seeds) < calls:
-            raise BiolabError(f"{m} pairs need {calls} render seeds; got {len(seeds)}")
-        if out is None:
-            out = np.empty((m, 2, self.features), dtype=np.float32)
-        elif out.shape != (m, 2, self.features) or not out.flags.c_contiguous:
-            raise BiolabError(f"out has shape {out.shape}; it must be a C-contiguous {(m, 2, self.features)}")
-        for c in range(calls):
-            s = slice(c * per, min(m, (c + 1) * per))
-            k = s.stop - s.start
-            # A short last call repeats its first pair to fill the kernel's fixed batch.
-            idx = np.r_[np.arange(s.start, s.stop), np.full(per - k, s.start)]
+        out, calls = render_calls(len(radius), self.pairs_per_call, self.features, seeds, out)
+        for c, s, idx in calls:
             poses = self.pose_matrices(np.asarray(target)[idx], np.asarray(radius)[idx], np.asarray(gaze)[idx])
-            self.renderer.render_array(poses, seed=int(seeds[c]), out=out[s].reshape(2 * k, -1))
+            self.renderer.render_array(poses, seed=int(seeds[c]), out=out[s].reshape(2 * (s.stop - s.start), -1))
         return out
+
+
+def render_calls(m: int, per: int, features: int, seeds, out=None):
+    """The output array and the render calls of ``m`` pairs, ``per`` pairs a call.
+
+    Returns ``(out, calls)``: ``out`` the given (m, 2, F) array (checked) or a new float32 one;
+    ``calls`` a list of (call index, slice of its pairs, the ``per`` pair indices it renders). A
+    short last call repeats its first pair to fill the kernel's fixed batch.
+    """
+    n_calls = -(-m // per)
+    if len(seeds) < n_calls:
+        raise BiolabError(f"{m} pairs need {n_calls} render seeds; got {len(seeds)}")
+    if out is None:
+        out = np.empty((m, 2, features), dtype=np.float32)
+    elif out.shape != (m, 2, features) or not out.flags.c_contiguous:
+        raise BiolabError(f"out has shape {out.shape}; it must be a C-contiguous {(m, 2, features)}")
+    calls = []
+    for c in range(n_calls):
+        s = slice(c * per, min(m, (c + 1) * per))
+        calls.append((c, s, np.r_[np.arange(s.start, s.stop), np.full(per - (s.stop - s.start), s.start)]))
+    return out, calls

@@ -58,8 +58,12 @@ def network_policy(model, batch: int = 512, int8: bool = False):
 
 def renderer_for(attrs: dict, batch: int = 256, spp: int | None = None):
     """A PairRenderer with the retina, scene and variant of the dataset ``attrs``."""
+    from ..data.body_scene import BODY_SCENE
     from ..data.synthesis import PairRenderer
 
+    if attrs.get("scene") == BODY_SCENE:
+        raise BiolabError("these networks were trained on the body scene, where targets move with the body: "
+                          "evaluate them in the cannon loop (biolab run cannon --left MODEL --right MODEL)")
     return PairRenderer(batch=batch, spp=spp or int(attrs["spp"]), layout=attrs["layout"],
                         layout_params=attrs.get("layout_params") or {}, retina_seed=int(attrs["seeds"]["retina"]),
                         scene=attrs["scene"], variant=attrs.get("variant"))
