@@ -39,7 +39,6 @@ def _per_call(fn, calls: int) -> float:
 
 
 def run(quick: bool = False) -> dict:
-    import numpy as np
     import torch
 
     from biolab.cannon import CannonLoop
