@@ -10,7 +10,7 @@ Shot ``k`` of a run draws everything from ``numpy.random.default_rng([seed, k])`
    of the eyes (a ball aimed beside or behind the shoulder would pass the head first);
 3. the flight time to that point, uniform in ``flight_time_s``; with the muzzle's position and
    gravity it fixes the launch velocity (the unique drag-free parabola), so speeds and
-   directions are random too (about 4-6 m/s from the default cannon, 2.5 m ahead of the head;
+   directions are random too (3.3-5.4 m/s over 100 shots from the default cannon, 2.5 m ahead of the head;
    the flights peak below 2 m, within the eyes' upward range).
 """
 
