@@ -36,7 +36,8 @@ HORIZON_S, STEP_S = 1.5, 0.01
 
 @dataclass(frozen=True)
 class Plan:
-    """An interception: who, where (world, m) and when (simulation time, s)."""
+    """An interception: who, where (world, m), when (simulation time, s), and the point's reach
+    gap ``distance`` (m) for that complex."""
 
     complex: str
     point: np.ndarray

@@ -114,8 +114,6 @@ class OracleFoveation:
             out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
         return out
 
-    command_eyes = staticmethod(Foveation.command_eyes)
-
 
 def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World origins (2, 3) and unit directions (2, 3) of both eyes' lines of sight to the ball.
