@@ -99,6 +99,28 @@ def test_equality_forces_are_unknowns_not_errors():
     assert sol.constraint_force[0] == pytest.approx(-1.0)
 
 
+def test_static_optimisation_never_returns_nan(monkeypatch):
+    # SciPy's BVLS once returned NaN on a reaching arm's step; the solver then falls back to the
+    # trust-region method on the same problem, whose answer is BVLS's where BVLS works.
+    import biolab.control.static_opt as so
+
+    rng = np.random.default_rng(0)
+    A, tau = rng.normal(size=(6, 4)), rng.normal(size=4)
+    good = solve_activations(A, tau, np.zeros(6), np.ones(6))
+    real = so.lsq_linear
+
+    def failing(*args, method, **kw):
+        result = real(*args, method=method, **kw)
+        if method == "bvls":
+            result.x = np.full_like(result.x, np.nan)
+        return result
+
+    monkeypatch.setattr(so, "lsq_linear", failing)
+    sol = solve_activations(A, tau, np.zeros(6), np.ones(6))
+    assert np.isfinite(sol.activation).all()
+    np.testing.assert_allclose(sol.activation, good.activation, atol=1e-5)
+
+
 def test_minimum_jerk_path():
     path = MinimumJerk([0, 0, 0], [1, 2, 0], 0.5)
     p, v, a = path.at(0.25)

@@ -347,18 +347,15 @@ class CannonLoop:
         tic = clock()
         mujoco.mj_step1(m, d)
         tac = clock()
-        if f.head is not None:
-            f.head.control(d, f.head_gaze)
-        if f.head is None or not np.isfinite(d.ctrl[self.neck]).all():
-            # SciPy's BVLS can return NaN on a degenerate step (seen once in 10 shots): tone then
+        if f.head is None:
             d.ctrl[self.neck] = self.tone
+        else:
+            f.head.control(d, f.head_gaze)
         toc = clock()
         if f.limb is not None:
             muscles = self.teachers[f.limb].actuators
             if f.steps % self.motor_steps == 0:
-                cmd = self.teachers[f.limb].command(d, *f.path.at(d.time - f.t_launch - f.path_t0))
-                if np.isfinite(cmd.solution.activation).all():
-                    f.desired = cmd.solution.activation
+                f.desired = self.teachers[f.limb].command(d, *f.path.at(d.time - f.t_launch - f.path_t0)).solution.activation
             d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
         tuc = clock()
         mujoco.mj_step2(m, d)
@@ -396,16 +393,9 @@ class CannonLoop:
             sim_time=float(d.time - f.t_launch), wall_time=wall, stages=dict(f.stages), frames=f.frames)
 
     def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool) -> FrameLog:
-        from ..eye import gaze_direction
-
         position = self.body.data.xpos[f.ball.body]
-        errors, gazes = [], []
-        for eye in eyes:
-            head = np.asarray(eye.head, dtype=float)
-            origin = head[:3, :3] @ np.asarray(eye.position, float) + head[:3, 3]
-            gaze = head[:3, :3] @ gaze_direction(eye.theta, eye.phi)
-            gazes.append(gaze)
-            errors.append(_angle(gaze, position - origin))
+        origins, gazes = sight_lines(eyes, np.zeros((2, 2)))     # the lines of sight now
+        errors = [_angle(g, position - o) for o, g in zip(origins, gazes)]
         lag = _angle(self.body.head_pose()[:3, 2], gazes[0] + gazes[1])
         return FrameLog(f.shot.index, float(t), errors[0], errors[1],
                         (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),

@@ -127,6 +127,10 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
         x = _warm_bvls(design, rhs, lo, hi, np.where(start.bound < 0, lo, np.where(start.bound > 0, hi, previous)))
     if x is None:
         x = lsq_linear(design, rhs, bounds=(lo, hi), method="bvls", lsq_solver="exact").x
+    if not np.isfinite(x).all():
+        # SciPy's BVLS returned NaN on a degenerate step (a reaching arm in the cannon loop,
+        # once in 10 shots); the trust-region solver of the same problem does not.
+        x = lsq_linear(design, rhs, bounds=(lo, hi), method="trf", lsq_solver="exact").x
     a, lam = x[:m], x[m:]
     residual = A.T @ a + J.T @ lam - np.asarray(tau, dtype=float)
     bound = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
