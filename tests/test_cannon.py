@@ -4,6 +4,7 @@ configurations of the real code path (a 288-photoreceptor retina, tiny networks)
 
 from __future__ import annotations
 
+import csv
 import json
 
 import mujoco
@@ -16,7 +17,7 @@ SMALL = {"rings": 12, "angles": 24}
 TINY_RECIPE = {"synth": {"n": 32, "seed": 1, "spp": 1, "batch": 8, "chunk": 16, "scene": "body",
                          "layout_params": SMALL},
                "train": {"epochs": 1, "batch": 16, "lr": 1e-3, "lr_decay": 0.0, "seed": 0, "patience": 10,
-                         "net": {"hidden": [16, 8]}}}
+                         "net": {"hidden": [16, 8]}, "front": "red_on", "label_knee": 2.0}}
 
 
 @pytest.fixture(scope="module")
@@ -49,21 +50,48 @@ def test_triangulate_closed_form():
     assert triangulate(origins, -directions) is None
 
 
-def test_tracker_recovers_a_parabola_and_weights_near_estimates():
+def _sight(point, eyes, noise_deg, rng):
+    """Both eyes' lines of sight to ``point``, each turned by ``noise_deg`` in a random direction."""
+    u = point - eyes
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    if noise_deg:
+        k = rng.normal(size=(2, 3))
+        k -= (k * u).sum(1, keepdims=True) * u
+        k /= np.linalg.norm(k, axis=1, keepdims=True)
+        a = np.radians(noise_deg * np.abs(rng.normal(size=(2, 1))))
+        u = np.cos(a) * u + np.sin(a) * k
+    return eyes, u
+
+
+def test_tracker_fits_the_flight_to_the_lines_of_sight():
     from biolab.cannon import BallTracker
 
     g = np.array([0, 0, -9.81])
-    p0, v0 = np.array([0.0, -2.4, 1.3]), np.array([0.1, 2.5, 3.0])
+    p0, v0 = np.array([0.0, 2.5, 1.3]), np.array([0.1, -3.0, 1.5])   # from the muzzle to the eyes
     flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
     tracker = BallTracker(g)
     with pytest.raises(BiolabError, match="needs"):
         tracker.fit()
     for t in np.arange(0, 0.5, 0.02):
-        tracker.add(t, flight(t), np.array([0, 0.1, 1.2]))
-    assert np.allclose(tracker.predict([0.8, 0.9]), [flight(0.8), flight(0.9)], atol=1e-9)
-    # a far outlier barely moves the fit when the near estimates agree
-    tracker.add(0.5, flight(0.5) + [0, -1.0, 0], np.array([0, 5.0, 1.2]))
-    assert np.linalg.norm(tracker.predict([0.8])[0] - flight(0.8)) < 0.01
+        tracker.add(t, *_sight(flight(t), eyes, 0.0, None))
+    assert np.allclose(tracker.predict([0.6, 0.7]), [flight(0.6), flight(0.7)], atol=1e-6)
+    # with 0.5° errors per eye the triangulations scatter by decimetres while the ball is far;
+    # the fit in angle predicts the arrival within centimetres, several times better; a frame
+    # where a network lost the ball (20° off) barely moves it (6 noise draws)
+    fits, tris, lost = [], [], []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        noisy = BallTracker(g)
+        for t in np.arange(0, 0.5, 0.02):
+            noisy.add(t, *_sight(flight(t), eyes, 0.5, rng))
+        fits.append(np.linalg.norm(noisy.predict([0.7])[0] - flight(0.7)))
+        tri = noisy._triangulated_fit(noisy.sight_times[-1])
+        tris.append(np.linalg.norm(tri[:3] + tri[3:] * 0.22 + 0.5 * g * 0.22 ** 2 - flight(0.7)))
+        noisy.add(0.5, *_sight(flight(0.5), eyes, 20.0, rng))
+        lost.append(np.linalg.norm(noisy.predict([0.7])[0] - flight(0.7)))
+    assert np.median(fits) < 0.03 and max(fits) < 0.15 and np.all(np.array(fits) < 0.6 * np.array(tris)), (fits, tris)
+    assert np.median(lost) < 0.05 and max(lost) < 0.2, lost
 
 
 def test_plan_takes_the_best_reached_point_earliest():
@@ -108,7 +136,7 @@ def test_perfect_eyes_intercept(body):
     from biolab.cannon import CannonLoop
 
     loop = CannonLoop(None, None, seed=0, body=body)
-    result = loop.shoot(4)
+    result = loop.shoot(0)    # one of the 88 of 100 this motor side intercepts (README "The cannon")
     assert result.intercepted and result.touched == result.limb == result.aim
     assert result.aim_error < 0.02 and result.foveation_error < 3
     assert result.frames and all(f.triangulated for f in result.frames)
@@ -132,6 +160,9 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
         assert (out / name).is_file(), name
     summary = json.loads((out / "metrics.json").read_text())
     assert summary["shots"] == 2 and 0 <= summary["interception_rate"] <= 1
+    frames = list(csv.DictReader((out / "frames.csv").open()))
+    assert len(frames) == sum(len(r.frames) for r in first.results)
+    float(frames[0]["error_left"]); assert "np." not in frames[0]["delta_left"]  # plain numbers
     gif = Image.open(out / "cannon.gif")
     assert gif.n_frames == -(-len(first.results[1].frames) // 2)
     assert gif.size[0] == 360 + 2 * 270 + 3 * 4

@@ -104,3 +104,53 @@ def test_quantized_stack_refuses_bad_inputs():
     q = QuantizedVisionStack(models, [0, 0])
     with pytest.raises(BiolabError, match=r"inputs shaped \(1, B, F\)"):
         q(torch.rand(2, 1, 40))
+
+
+def test_red_on_front_is_the_rectified_red_opponent_of_a_channel_major_onv():
+    from biolab.nets.fronts import make_front
+
+    # three photoreceptors: a red ball, grey sky, a skin-coloured limb
+    rgb = torch.tensor([[0.9, 0.05, 0.05], [0.5, 0.5, 0.5], [0.8, 0.58, 0.45]])
+    onv = rgb.T.reshape(1, 9)                                      # [R1 R2 R3 G1 … B3]
+    front = make_front("red_on")
+    assert front.out_features(9) == 3
+    assert front(onv)[0].tolist() == pytest.approx([0.85, 0.0, 0.22])
+    assert torch.equal(make_front("raw")(onv), onv)
+    with pytest.raises(BiolabError, match="RGB ONV"):
+        front.out_features(10)
+    with pytest.raises(BiolabError, match="unknown input front 'blue'"):
+        make_front("blue")
+
+
+def test_label_knee_compresses_far_labels_and_inverts_exactly():
+    from biolab.nets.scaled import compress, expand
+
+    y = torch.tensor([-40.0, -2.0, -0.1, 0.0, 0.1, 2.0, 40.0], dtype=torch.float64)
+    z = compress(y, 2.0)
+    assert torch.allclose(expand(z, 2.0), y, atol=1e-12)
+    assert z[4] == pytest.approx(0.1, rel=1e-3)                   # linear near the fovea
+    assert z[6] == pytest.approx(2.0 * math.asinh(20.0)) and z[6] < 8  # logarithmic far out
+    assert torch.equal(compress(y, 0.0), y) and torch.equal(expand(y, 0.0), y)
+    with pytest.raises(BiolabError, match="knee"):
+        ScaledNet(VisionDNN(3, 2, hidden=()), torch.zeros(3), torch.ones(3), torch.zeros(2), torch.ones(2), knee=-1)
+
+
+def test_stacks_apply_each_models_front_and_knee():
+    from biolab.nets import VisionStack
+
+    g = torch.Generator().manual_seed(3)
+    models = [ScaledNet(VisionDNN(60, out, hidden=(32,), seed=i), 0.1 * torch.rand(60, generator=g),
+                        torch.full((60,), 0.2), torch.randn(out, generator=g), torch.ones(out),
+                        front="red_on", knee=knee).eval()
+              for i, (out, knee) in enumerate(((2, 2.0), (3, 0.0)))]
+    x = torch.rand(2, 64, 180)
+    with torch.no_grad():
+        exact = [m(x[i]) for i, m in enumerate(models)]
+        plain = VisionStack(models)(x)
+        quant = QuantizedVisionStack(models, [0, 1])(x)
+    for e, p, q in zip(exact, plain, quant):
+        assert torch.allclose(p, e, atol=1e-5)
+        assert float(((q - e) / e.std(0)).pow(2).mean().sqrt()) < 0.02
+    raw = ScaledNet(VisionDNN(60, 2, hidden=(32,)), torch.zeros(60), torch.ones(60), torch.zeros(2), torch.ones(2))
+    with pytest.raises(BiolabError, match="same input front"):
+        VisionStack([models[0], raw])

@@ -220,3 +220,25 @@ def test_cli_train_and_errors(small, tmp_path):
                                      "--epochs", "3", cwd=tmp_path, env=ONE_THREAD), "--resume")
     assert_one_line_error(run_biolab("train", "foveation", str(tmp_path / "nope"), "-o",
                                      str(tmp_path / "o2"), cwd=tmp_path, env=ONE_THREAD), "no dataset")
+
+
+def test_front_and_knee_travel_in_the_model_file_and_guard_resume(small, tmp_path):
+    path = fit(small, tmp_path / "run", net=TINY_NET, epochs=3, batch=32, lr=3e-3, lr_decay=0,
+               progress=False, front="red_on", label_knee=2.0)
+    model = load_model(path)
+    assert model.scaling == {"front": "red_on", "knee": 2.0}
+    assert model.net.config["in_features"] == 8                   # 24 RGB values → 8 opponents
+    data = FoveationData(small)
+    split = data.split(0)
+    x = np.concatenate([data.read_chunk(i, r)[0] for i, r in enumerate(split.val)])
+    y = np.concatenate([data.read_chunk(i, r)[1] for i, r in enumerate(split.val)])
+    with torch.no_grad():
+        squash = lambda v: 2.0 * torch.asinh(v / 2.0)
+        mse = float(((squash(model(torch.from_numpy(x))) - squash(torch.from_numpy(y))) ** 2).mean())
+    # from raw ONVs, in the compressed labels the network learns (degrees within the knee)
+    assert mse == pytest.approx(model.meta["best"]["val_mse"], rel=1e-4)
+    with pytest.raises(BiolabError, match="label_knee differ"):
+        fit(small, tmp_path / "run", net=TINY_NET, epochs=4, batch=32, lr=3e-3, lr_decay=0,
+            progress=False, front="red_on", label_knee=1.0)
+    with pytest.raises(BiolabError, match="unknown input front"):
+        fit(small, tmp_path / "other", net=TINY_NET, epochs=1, progress=False, front="blue")

@@ -13,11 +13,14 @@ below the balls). The cannon fires shot ``k``
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
 2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
-3. the two lines of sight through the networks' ball directions are triangulated and the
-   ballistic tracker is refitted (:mod:`biolab.cannon.perception`);
-4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point; the
-   limb's end effector follows a minimum-jerk path there, timed to arrive with the ball, which
-   is re-planned when the aim point moves by more than :data:`REPLAN_M`.
+3. the two lines of sight through the networks' ball directions go to the ballistic tracker,
+   which refits the flight to all frames' lines of sight (:mod:`biolab.cannon.perception`);
+4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
+   the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
+   :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen on the first frames'
+   guess of a far ball's depth is often the wrong one, and the choice is kept; the limb's end
+   effector follows a minimum-jerk path there, timed to arrive with the ball, which is
+   re-planned when the aim point moves by more than :data:`REPLAN_M`.
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
@@ -53,7 +56,7 @@ import numpy as np
 
 from ..errors import BiolabError, check_range
 from .intercept import plan, workspaces
-from .perception import BallTracker, Foveation, OracleFoveation, sight_lines, triangulate
+from .perception import BallTracker, Foveation, OracleFoveation, sight_lines
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place.
@@ -76,6 +79,14 @@ ARRIVE_EARLY_S = 0.1
 #: The aim point is frozen this long before the ball's predicted arrival: the prediction beyond
 #: ``MIN_LEAD_S`` would otherwise move the aim behind the ball as it arrives.
 FREEZE_S = 0.15
+#: The limb is chosen once the tracker's predicted interception point is this certain (standard
+#: error, m) ...
+COMMIT_SPREAD_M = 0.05
+#: ... or, when the ball is predicted to arrive within ``COMMIT_LATEST_S`` (the reach needs the
+#: time), once it is within ``COMMIT_LATE_SPREAD_M``: an early, unsure fit often predicts an
+#: arrival that is imminent only because its depth is wrong.
+COMMIT_LATEST_S = 0.4
+COMMIT_LATE_SPREAD_M = 0.25
 #: Foveation error (deg) below which an eye counts as on the ball.
 FOVEATED_DEG = 5.0
 #: Eye rotation (deg) that marks a saccade's onset (saccade latency).
@@ -304,15 +315,17 @@ class CannonLoop:
         f.stages["render"] += toc - tac
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
-        hit = triangulate(origins, directions)
-        if hit is not None:
-            f.tracker.add(t, hit[0], origins.mean(axis=0))
+        hit = f.tracker.add(t, origins, directions)
         Foveation.command_eyes(body, delta)
         if f.head is not None:
             f.head_gaze = self._head_gaze(directions)
         frozen = f.aim is not None and f.aim.time - t < FREEZE_S
         if f.tracker.ready and not self.passive and not frozen:
             p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
+            if p is not None and f.limb is None:
+                spread = f.tracker.spread(p.time)
+                if spread > (COMMIT_LATE_SPREAD_M if p.time - t < COMMIT_LATEST_S else COMMIT_SPREAD_M):
+                    p = None              # not sure enough yet where the ball goes: wait
             if p is not None:
                 if f.limb is None:
                     f.limb, f.plan_time = p.complex, t
@@ -399,8 +412,8 @@ class CannonLoop:
         lag = _angle(self.body.head_pose()[:3, 2], gazes[0] + gazes[1])
         return FrameLog(f.shot.index, float(t), errors[0], errors[1],
                         (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),
-                        tuple(np.round(delta[0], 3)),
-                        tuple(np.round(delta[1], 3)), lag, bool(triangulated), f.limb or "")
+                        tuple(round(float(v), 3) for v in delta[0]),
+                        tuple(round(float(v), 3) for v in delta[1]), lag, bool(triangulated), f.limb or "")
 
 
 @dataclass

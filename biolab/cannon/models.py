@@ -21,11 +21,14 @@ import os
 from pathlib import Path
 
 #: The reduced-scale recipe of the default networks: 100,000 body-scene pairs (the paper used
-#: 1M sphere pairs), the paper's network, 2 epochs per eye (in a 4-epoch run on the same data
-#: the validation MSE was best at epoch 2 for the left eye and epoch 1 for the right: README).
+#: 1M sphere pairs), the paper's hidden layers behind the red-ON front (:mod:`biolab.nets.fronts`:
+#: 3,600 inputs), labels compressed with a 2° knee (:mod:`biolab.nets.scaled`), 8 epochs per eye.
+#: On the raw ONV with plain MSE the same network and data learnt almost nothing beyond the
+#: fovea (README "The cannon").
 RECIPE = {
     "synth": {"n": 100000, "seed": 0, "spp": 1, "batch": 32, "chunk": 256, "scene": "body"},
-    "train": {"epochs": 2, "batch": 256, "lr": 3e-4, "lr_decay": 1e-4, "seed": 0, "patience": 10},
+    "train": {"epochs": 8, "batch": 256, "lr": 3e-4, "lr_decay": 1e-4, "seed": 0, "patience": 10,
+              "front": "red_on", "label_knee": 2.0},
 }
 #: A tiny recipe of the same code path (a 288-photoreceptor retina, a 16-8 network): for tests
 #: and notebooks on a fresh machine, seconds to make; its networks do not foveate.
@@ -33,7 +36,7 @@ TINY = {
     "synth": {"n": 64, "seed": 0, "spp": 1, "batch": 8, "chunk": 32, "scene": "body",
               "layout_params": {"rings": 12, "angles": 24}},
     "train": {"epochs": 1, "batch": 16, "lr": 1e-3, "lr_decay": 0.0, "seed": 0, "patience": 10,
-              "net": {"hidden": [16, 8]}},
+              "net": {"hidden": [16, 8]}, "front": "red_on", "label_knee": 2.0},
 }
 #: Recipes by name (``biolab demo --scale``, ``biolab run cannon --scale``).
 SCALES = {"default": RECIPE, "tiny": TINY}
@@ -88,3 +91,58 @@ def default_models(recipe: dict | str = RECIPE, root=None, progress: bool = True
                   for eye in ("left", "right"))
     done.write_text(json.dumps({"recipe": recipe, "models": [str(p) for p in paths]}, indent=1))
     return paths
+
+
+#: Initial-eccentricity bins (deg) of :func:`eccentricity_errors`.
+ECC_BINS = ((0, 1), (1, 2), (2, 5), (5, 10), (10, 20), (20, 40), (40, 60))
+
+
+def eccentricity_errors(model, dataset_dir, eye: str = "left", bins=ECC_BINS) -> list[dict]:
+    """A foveation model's label error on its dataset's validation split, by initial eccentricity.
+
+    Open loop, one saccade: the error is ``|(Δθ, Δφ) − label|`` (deg) of each validation pair
+    whose retina sees anything, against the ball's eccentricity ψ before the saccade. The split
+    is the one :func:`biolab.train.fit` held out (its seed and fraction, from ``model.meta``).
+
+    Parameters
+    ----------
+    model:
+        A loaded foveation model (:func:`biolab.train.load_model`).
+    dataset_dir:
+        The foveation dataset it was trained on (its ``eccentricity`` array is read).
+    eye:
+        The model's eye.
+    bins:
+        (lo, hi) eccentricity ranges, deg.
+
+    Returns
+    -------
+    list of dict
+        Per bin: ``lo``, ``hi``, ``pairs``, ``median`` and ``p90`` error (deg).
+    """
+    import numpy as np
+    import torch
+    import zarr
+
+    from ..train.dataset import FoveationData
+
+    cfg = model.meta["config"]
+    data = FoveationData(dataset_dir, eye)
+    ecc_all = zarr.open_group(str(dataset_dir), mode="r")["eccentricity"]
+    err, ecc = [], []
+    for i, rows in enumerate(data.split(cfg["seed"], cfg["val_fraction"]).val):
+        if rows.size:
+            x, y = data.read_chunk(i, rows)
+            start, stop = data.bounds(i)
+            keep = data.informative(x)
+            with torch.no_grad():
+                pred = model(torch.from_numpy(x[keep])).numpy()
+            err.append(np.linalg.norm(pred - y[keep], axis=1))
+            ecc.append(np.asarray(ecc_all[start:stop, data.eye_index])[rows][keep])
+    err, ecc = np.concatenate(err), np.concatenate(ecc)
+    table = []
+    for lo, hi in bins:
+        e = err[(ecc >= lo) & (ecc < hi)]
+        table.append(dict(lo=lo, hi=hi, pairs=int(e.size), median=float(np.median(e)) if e.size else float("nan"),
+                          p90=float(np.percentile(e, 90)) if e.size else float("nan")))
+    return table

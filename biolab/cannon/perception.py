@@ -10,9 +10,9 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
   directions* (gaze plus the network's rotation) of both eyes, and the midpoint of their
   closest approach. Vergence is the only depth cue, so depth errors grow as distance² over the
   63 mm baseline (1° at 2 m is about 1 m of depth, at 0.5 m about 7 cm).
-* **Where it will be** (:class:`BallTracker`): a weighted least-squares drag-free parabola
-  (gravity known) through the frame's estimates, weighted by 1/distance⁴ so that the near,
-  precise estimates dominate.
+* **Where it will be** (:class:`BallTracker`): the drag-free parabola (gravity known) whose
+  directions from both eyes best match all frames' lines of sight, a robust least squares in
+  angle started from the triangulated points.
 """
 
 from __future__ import annotations
@@ -25,8 +25,10 @@ from ..errors import BiolabError
 MAX_SKEW_M = 0.08
 #: Nearest and farthest triangulated distances (m) kept.
 DEPTH_RANGE_M = (0.1, 6.0)
-#: Estimates the tracker needs before it predicts.
+#: Triangulated frames the tracker needs before it predicts.
 MIN_ESTIMATES = 4
+#: Scale of the tracker's robust loss (deg): angular errors well beyond it count linearly, not squared.
+ANGLE_SCALE_DEG = 1.0
 
 
 class Foveation:
@@ -158,7 +160,18 @@ def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray
 
 
 class BallTracker:
-    """Fits the ball's drag-free flight to its triangulated positions (module docstring).
+    """Fits the ball's drag-free flight to both eyes' lines of sight (module docstring).
+
+    Each frame gives two lines of sight through the networks' ball directions. Their
+    triangulation is poor far away (depth error grows as distance² over the 63 mm baseline: 0.5°
+    per eye is ~0.8 m at 2 m), so the flight is fitted to the *angles*, where the networks' errors
+    are: the parabola ``p0 + v0 (t − t0) + ½ g (t − t0)²`` (gravity known) whose direction from
+    each eye deviates least from that eye's line of sight, over all frames so far (a 6-parameter
+    nonlinear least squares, robust: a soft-L1 loss of scale :data:`ANGLE_SCALE_DEG`, so a frame
+    where a network lost the ball counts little). Known gravity makes the flight's size
+    observable from its curvature, and many frames of two eyes constrain the depth far better
+    than any single triangulation. The weighted linear fit of the triangulated points (weights
+    1/distance⁴) starts it; each later fit starts from the previous one.
 
     Parameters
     ----------
@@ -171,34 +184,80 @@ class BallTracker:
         self.times: list[float] = []
         self.points: list[np.ndarray] = []
         self.weights: list[float] = []
+        self.sight_times: list[float] = []
+        self.origins: list[np.ndarray] = []
+        self.directions: list[np.ndarray] = []
         self._fit = None
+        self._start = None
+        self._cov = None
 
-    def add(self, time: float, point: np.ndarray, viewer: np.ndarray) -> None:
-        """An estimate of the ball at ``time`` seen from ``viewer`` (the eyes' midpoint, m)."""
-        distance = max(float(np.linalg.norm(point - viewer)), 0.2)
-        self.times.append(float(time))
-        self.points.append(np.asarray(point, float))
-        self.weights.append(distance ** -4)
+    def add(self, time: float, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, float] | None:
+        """Both eyes' lines of sight at ``time``: world origins and unit directions (2, 3).
+
+        Returns the frame's :func:`triangulate` result (None when the eyes disagree).
+        """
+        origins, directions = np.asarray(origins, float), np.asarray(directions, float)
+        self.sight_times.append(float(time))
+        self.origins.append(origins)
+        self.directions.append(directions)
+        hit = triangulate(origins, directions)
+        if hit is not None:
+            distance = max(float(np.linalg.norm(hit[0] - origins.mean(axis=0))), 0.2)
+            self.times.append(float(time))
+            self.points.append(hit[0])
+            self.weights.append(distance ** -4)
         self._fit = None
+        return hit
 
     @property
     def ready(self) -> bool:
         return len(self.times) >= MIN_ESTIMATES
 
+    def _triangulated_fit(self, t0: float) -> np.ndarray:
+        dt = np.array(self.times) - t0
+        y = np.array(self.points) - 0.5 * dt[:, None] ** 2 * self.gravity
+        w = np.sqrt(np.array(self.weights) / max(self.weights))
+        A = np.stack([np.ones_like(dt), dt], axis=1) * w[:, None]
+        coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
+        return coef.ravel()
+
+    def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray) -> np.ndarray:
+        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
+        w = p[:, None, :] - o                                                          # (n, 2, 3)
+        # |u × w| / |w| is the sine of the angle between the line of sight and the ball
+        return (np.cross(u, w) / np.linalg.norm(w, axis=-1, keepdims=True)).ravel()
+
     def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
-        """(t0, p0, v0): position and velocity at the latest estimate's time t0."""
+        """(t0, p0, v0): position and velocity at the latest frame's time t0."""
+        from scipy.optimize import least_squares
+
         if not self.ready:
             raise BiolabError(f"ball tracker: {len(self.times)} estimates; it needs {MIN_ESTIMATES}")
         if self._fit is None:
-            t = np.array(self.times)
-            t0 = t[-1]
-            dt = t - t0
-            y = np.array(self.points) - 0.5 * dt[:, None] ** 2 * self.gravity
-            w = np.sqrt(np.array(self.weights) / max(self.weights))
-            A = np.stack([np.ones_like(dt), dt], axis=1) * w[:, None]
-            coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
-            self._fit = (t0, coef[0], coef[1])
+            t0 = self.sight_times[-1]
+            if self._start is None:
+                x0 = self._triangulated_fit(t0)
+            else:   # the previous fit moved to the new t0
+                t_prev, p, v = self._start
+                dt = t0 - t_prev
+                x0 = np.concatenate([p + v * dt + 0.5 * self.gravity * dt * dt, v + self.gravity * dt])
+            dt = np.array(self.sight_times) - t0
+            res = least_squares(self._residuals, x0, args=(dt, np.array(self.origins), np.array(self.directions)),
+                                loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
+            ok = np.all(np.isfinite(res.x))
+            x = res.x if ok else x0
+            self._fit = self._start = (t0, x[:3], x[3:])
+            # Gauss-Newton covariance of (p0, v0), the residuals' spread estimated from the fit
+            dof = max(res.fun.size - 6, 1)
+            jtj = res.jac.T @ res.jac if ok else np.zeros((6, 6))
+            self._cov = np.linalg.pinv(jtj) * (2.0 * res.cost / dof) if ok else np.full((6, 6), np.inf)
         return self._fit
+
+    def spread(self, time: float) -> float:
+        """The fit's standard error (m) of the predicted position at ``time``: how far to trust it."""
+        t0, _, _ = self.fit()
+        a = np.hstack([np.eye(3), (time - t0) * np.eye(3)])
+        return float(np.sqrt(max(np.trace(a @ self._cov @ a.T), 0.0)))
 
     def predict(self, times) -> np.ndarray:
         """Predicted positions (n, 3) at ``times`` (s, same clock as :meth:`add`)."""

@@ -3,7 +3,18 @@
 Training standardises inputs and targets (a fully connected net learns far better on zero-mean,
 unit-spread data); the scaling is part of the trained model, stored as buffers beside the weights,
 so a loaded model maps ONVs exactly as rendered to outputs in their physical units (degrees for
-foveation) and no caller can forget or mismatch it.
+foveation) and no caller can forget or mismatch it. Two optional, parameter-free stages complete
+it:
+
+- a **front** (:mod:`biolab.nets.fronts`) between the ONV and the standardisation, e.g. the
+  red-ON opponent channel the cannon's networks see;
+- a **knee** ``k`` that compresses the labels the network learns: ``k · asinh(y / k)``, linear
+  within about ±k and logarithmic beyond. Under MSE a foveation network otherwise spends its
+  capacity on the far periphery, where errors are tens of degrees, and none on the fovea, where
+  the last corrective saccades and pursuit need tenths (measured in the body scene, 100k pairs:
+  median error within 1° of the fovea 0.21° with k = 2°, against 0.72° with k = 0, same
+  network, data and epochs; README "The cannon"). Errors become roughly relative to the
+  eccentricity, as human saccades' are. ``k = 0`` is the plain MSE of the paper.
 """
 
 from __future__ import annotations
@@ -12,24 +23,46 @@ import torch
 from torch import nn
 
 from ..errors import BiolabError
+from .fronts import make_front
+
+
+def compress(y: torch.Tensor, knee: float) -> torch.Tensor:
+    """``knee · asinh(y / knee)``; the identity for ``knee = 0``."""
+    return knee * torch.asinh(y / knee) if knee > 0 else y
+
+
+def expand(z: torch.Tensor, knee) -> torch.Tensor:
+    """The inverse of :func:`compress`; ``knee`` a float or a tensor broadcast over ``z`` (0: identity)."""
+    knee = torch.as_tensor(knee, dtype=z.dtype)
+    safe = torch.where(knee > 0, knee, torch.ones_like(knee))
+    return torch.where(knee > 0, safe * torch.sinh(z / safe), z)
 
 
 class ScaledNet(nn.Module):
-    """``out_mean + out_scale · net((x − in_mean) / in_scale)``.
+    """``expand(out_mean + out_scale · net((front(x) − in_mean) / in_scale), knee)``.
 
     Parameters
     ----------
     net
         The network on standardised data (e.g. a :class:`~biolab.nets.VisionDNN`).
     in_mean, in_scale
-        Per-input offset and spread, shape ``(in_features,)``.
+        Per-input offset and spread of the front's output, shape ``(net inputs,)``.
     out_mean, out_scale
-        Per-output offset and spread, shape ``(out_features,)``.
+        Per-output offset and spread of the compressed labels, shape ``(out_features,)``.
+    front
+        Name of the input front (:data:`biolab.nets.fronts.FRONTS`; default the raw ONV).
+    knee
+        Label compression knee in output units (module docstring; 0: none).
     """
 
-    def __init__(self, net: nn.Module, in_mean, in_scale, out_mean, out_scale):
+    def __init__(self, net: nn.Module, in_mean, in_scale, out_mean, out_scale, front: str = "raw",
+                 knee: float = 0.0):
         super().__init__()
         self.net = net
+        self.front = make_front(front)
+        self.knee = float(knee)
+        if not self.knee >= 0:
+            raise BiolabError(f"label knee {knee!r} must be >= 0 (0: no compression)")
         as_t = lambda v: torch.as_tensor(v, dtype=torch.float32).clone()
         self.register_buffer("in_mean", as_t(in_mean))
         self.register_buffer("in_scale", as_t(in_scale))
@@ -40,11 +73,26 @@ class ScaledNet(nn.Module):
 
     def standardize(self, onv: torch.Tensor) -> torch.Tensor:
         """Raw ONVs ``(B, F)`` → the network's standardised inputs."""
-        if onv.shape[-1] != self.in_mean.shape[0]:
+        width = self.front.out_features(onv.shape[-1])
+        if width != self.in_mean.shape[0]:
             raise BiolabError(f"input has {onv.shape[-1]} values but the model expects "
-                              f"{self.in_mean.shape[0]} (the retina or complex it was trained on)")
-        return (onv - self.in_mean) / self.in_scale
+                              f"{self.in_mean.shape[0]} after its {self.front.name!r} front (the retina "
+                              "or complex it was trained on)")
+        return (self.front(onv) - self.in_mean) / self.in_scale
+
+    def encode(self, y: torch.Tensor) -> torch.Tensor:
+        """Labels in physical units → the network's training targets (compressed, standardised)."""
+        return (compress(y, self.knee) - self.out_mean) / self.out_scale
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """The network's outputs → physical units (the inverse of :meth:`encode`)."""
+        return expand(z * self.out_scale + self.out_mean, self.knee)
 
     def forward(self, onv: torch.Tensor) -> torch.Tensor:
         """Map raw ONVs ``(B, F)`` float32 to outputs ``(B, out)`` in physical units."""
-        return self.net(self.standardize(onv)) * self.out_scale + self.out_mean
+        return self.decode(self.net(self.standardize(onv)))
+
+    @property
+    def scaling(self) -> dict:
+        """The parameter-free stages, as stored in a model file."""
+        return {"front": self.front.name, "knee": self.knee}

@@ -21,7 +21,8 @@ import torch
 from torch import nn
 
 from ..errors import BiolabError
-from .scaled import ScaledNet
+from .fronts import make_front
+from .scaled import ScaledNet, expand
 from .vision import ACTIVATIONS, VisionDNN
 
 
@@ -35,6 +36,9 @@ def _nets(models: Sequence[nn.Module], who: str) -> list[VisionDNN]:
     scaled = [isinstance(m, ScaledNet) for m in models]
     if any(scaled) and not all(scaled):
         raise BiolabError(f"{who} needs all models scaled (ScaledNet) or none")
+    if all(scaled) and len({m.front.name for m in models}) != 1:
+        raise BiolabError(f"{who} needs networks with the same input front, got "
+                          f"{sorted({m.front.name for m in models})}; stack each front's networks apart")
     return nets
 
 
@@ -58,7 +62,8 @@ def _stack_layers(nets, width: int, dtype, first: int = 0) -> tuple[nn.Parameter
 
 
 class _Stacked(nn.Module):
-    """What both stacks share: the stacked layers after the first, and the output scaling."""
+    """What both stacks share: the input front, the stacked layers after the first, and the
+    output scaling."""
 
     def __init__(self, models, nets, dtype, first: int):
         super().__init__()
@@ -67,10 +72,12 @@ class _Stacked(nn.Module):
         self.weights, self.biases = _stack_layers(nets, width, dtype, first)
         self.activation = ACTIVATIONS[nets[0].config["activation"]]()
         self.scaled = isinstance(models[0], ScaledNet)
+        self.front = make_front(models[0].front.name if self.scaled else "raw")
         if self.scaled:
             pad = lambda t, v: torch.cat([t, t.new_full((width - len(t),), v)])
             self.register_buffer("out_mean", torch.stack([pad(m.out_mean, 0.0) for m in models]).unsqueeze(1))
             self.register_buffer("out_scale", torch.stack([pad(m.out_scale, 1.0) for m in models]).unsqueeze(1))
+            self.register_buffer("knee", torch.tensor([m.knee for m in models]).view(-1, 1, 1))
 
     def _rest(self, x: torch.Tensor, activate_first: bool) -> list[torch.Tensor]:
         """Run the stacked layers on ``x`` ``(M, B, ·)`` and unscale: the list of M outputs."""
@@ -84,7 +91,7 @@ class _Stacked(nn.Module):
                 x = self.activation(x)
         x = x.float()
         if self.scaled:
-            x = x * self.out_scale + self.out_mean
+            x = expand(x * self.out_scale + self.out_mean, self.knee)
         return [x[m, :, :k] for m, k in enumerate(self.outputs)]
 
 
@@ -110,11 +117,12 @@ class VisionStack(_Stacked):
 
     @torch.no_grad()
     def forward(self, onvs: torch.Tensor) -> list[torch.Tensor]:
-        """``onvs`` ``(M, B, F)``, one batch per network → list of M outputs ``(B, out_m)``."""
+        """``onvs`` ``(M, B, F)``, one raw batch per network → list of M outputs ``(B, out_m)``."""
         if onvs.dim() != 3 or onvs.shape[0] != len(self.outputs):
             raise BiolabError(f"VisionStack expects ONVs shaped ({len(self.outputs)}, B, F), got "
                               f"{tuple(onvs.shape)}")
-        x = onvs if not self.scaled else (onvs - self.in_mean) / self.in_scale
+        x = self.front(onvs)
+        x = x if not self.scaled else (x - self.in_mean) / self.in_scale
         return self._rest(x, activate_first=False)
 
 
@@ -183,7 +191,7 @@ class QuantizedVisionStack(_Stacked):
         if inputs.dim() != 3 or inputs.shape[0] != self.num_inputs:
             raise BiolabError(f"QuantizedVisionStack expects inputs shaped ({self.num_inputs}, B, F), got "
                               f"{tuple(inputs.shape)}")
-        x = nn.functional.pad(inputs, (0, self.k_pad))
+        x = nn.functional.pad(self.front(inputs), (0, self.k_pad))
         first = [torch._weight_int8pack_mm((x[e] - getattr(self, f"c{e}")).to(torch.bfloat16), getattr(self, f"q{e}"),
                                            getattr(self, f"s{e}")).float() + getattr(self, f"b{e}")
                  for e in range(self.num_inputs)]

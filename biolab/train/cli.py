@@ -45,7 +45,8 @@ def cmd_train(args) -> None:
     net = _net(args) or {}
     path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
                batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
-               patience=args.patience, device=args.device, resume=args.resume, procs=args.procs)
+               patience=args.patience, device=args.device, resume=args.resume, procs=args.procs,
+               front=args.front, label_knee=args.label_knee)
     print(f"best model: {path}")
 
 
@@ -65,6 +66,11 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
                    help="epochs without non-negligible improvement before stopping")
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option: hidden=1000-500-250-100-50-25, activation=relu, init=he_normal")
+    t.add_argument("--front", default="raw", metavar="NAME",
+                   help="fixed stage before the network: raw ONV (the paper's) or red_on, the "
+                        "red-ON opponent channel (the cannon's red ball)")
+    t.add_argument("--label-knee", type=float, default=0.0, metavar="K",
+                   help="learn labels compressed as K·asinh(y/K), precise near 0 (0: plain MSE)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, …")
     t.add_argument("--procs", type=int, default=1, help="local data-parallel processes (DDP, gloo on CPU)")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])

@@ -107,7 +107,8 @@ class FoveationData(ChunkedData):
     path
         The dataset directory (a zarr v3 group).
     eye
-        ``"left"`` or ``"right"``: which eye's ONVs and labels.
+        ``"left"`` or ``"right"``: which eye's ONVs and labels (``eye_index``: its position on
+        the arrays' second axis).
     """
 
     def __init__(self, path, eye: str = "left"):
@@ -131,7 +132,7 @@ class FoveationData(ChunkedData):
                 raise BiolabError(f"{self.path} has no array {name!r}; the dataset is incomplete")
         self.attrs = attrs
         self.eye = eye
-        self._eye = list(attrs.get("eyes", EYES)).index(eye)
+        self.eye_index = list(attrs.get("eyes", EYES)).index(eye)
         self._onv, self._label = group["onv"], group["label"]
         self.n = int(attrs["n"])
         self.chunk = int(attrs["chunk"])
@@ -165,8 +166,8 @@ class FoveationData(ChunkedData):
             Optional indices within the chunk to keep (e.g. its training rows).
         """
         start, stop = self.bounds(i)
-        onv = np.asarray(self._onv[start:stop, self._eye, :])
-        label = np.asarray(self._label[start:stop, self._eye, :], dtype=np.float32)
+        onv = np.asarray(self._onv[start:stop, self.eye_index, :])
+        label = np.asarray(self._label[start:stop, self.eye_index, :], dtype=np.float32)
         if rows is not None:
             onv, label = onv[rows], label[rows]
         return onv.astype(np.float32), label

@@ -51,7 +51,7 @@ class LimbData(ChunkedData):
         if attrs.get("format") != FORMAT:
             raise BiolabError(f"{self.path} has format {attrs.get('format')!r}, expected {FORMAT!r}")
         self.attrs, self.eye, self.group = attrs, eye, group
-        self._eye = list(attrs["eyes"]).index(eye)
+        self.eye_index = list(attrs["eyes"]).index(eye)
         self.n, self.chunk = int(attrs["n"]), int(attrs["chunk"])
         self.num_features = int(attrs["features"]["onv"])
         if self.n < 2:
@@ -64,7 +64,7 @@ class LimbData(ChunkedData):
     def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """ONVs ``(m, F)`` float32 and labels ``(m, 3)`` metres of chunk ``i`` (its ``rows``)."""
         start, stop = self.bounds(i)
-        onv = np.asarray(self.group["onv"][start:stop, self._eye, :])
+        onv = np.asarray(self.group["onv"][start:stop, self.eye_index, :])
         label = np.asarray(self.group["label"][start:stop], dtype=np.float32)
         if rows is not None:
             onv, label = onv[rows], label[rows]

@@ -2,7 +2,9 @@
 
 A model file is one ``torch.save`` dict, loadable with ``weights_only=True`` (no pickled code):
 ``format`` (``"biolab.model/1"``), ``net`` (the :class:`~biolab.nets.VisionDNN` configuration),
-``state`` (weights and the scaling buffers) and ``meta`` (JSON text: training configuration, dataset attrs, results).
+``state`` (weights and the scaling buffers), ``scaling`` (the :class:`~biolab.nets.ScaledNet`'s
+input front and label knee; absent in files written before they existed, which read as the raw
+ONV and no knee) and ``meta`` (JSON text: training configuration, dataset attrs, results).
 Files are written atomically (a temporary file renamed into place), so a killed run never leaves
 a half-written model.
 """
@@ -55,7 +57,7 @@ def save_model(path, model: ScaledNet, meta: dict | None = None) -> Path:
         raise BiolabError("save_model needs a ScaledNet around a VisionDNN (as fit() trains)")
     state = {k: v.detach().cpu() for k, v in model.state_dict().items()}
     return atomic_save({"format": MODEL_FORMAT, "net": dict(model.net.config), "state": state,
-                        "meta": json.dumps(meta or {}, default=str)}, path)
+                        "scaling": model.scaling, "meta": json.dumps(meta or {}, default=str)}, path)
 
 
 def load_model(path, device: str | torch.device = "cpu") -> ScaledNet:
@@ -78,7 +80,8 @@ def load_model(path, device: str | torch.device = "cpu") -> ScaledNet:
     net = VisionDNN(cfg["in_features"], cfg["out_features"], hidden=cfg["hidden"],
                     activation=cfg["activation"], init=cfg["init"], seed=cfg["seed"])
     state = blob["state"]
-    model = ScaledNet(net, state["in_mean"], state["in_scale"], state["out_mean"], state["out_scale"])
+    model = ScaledNet(net, state["in_mean"], state["in_scale"], state["out_mean"], state["out_scale"],
+                      **blob.get("scaling", {}))
     model.load_state_dict(state)
     model.meta = json.loads(blob["meta"])
     return model.to(device).eval()

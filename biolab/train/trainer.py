@@ -35,6 +35,8 @@ import torch
 
 from ..errors import BiolabError, check_range
 from ..nets import ScaledNet, VisionDNN
+from ..nets.fronts import make_front
+from ..nets.scaled import compress
 from . import distributed
 from .checkpoint import load_checkpoint, save_checkpoint
 from .config import DEFAULTS
@@ -45,7 +47,9 @@ from .model_file import save_model
 
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "betas", "eps", "seed",
-                "val_fraction", "min_delta", "buffer_chunks", "base_model")
+                "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee")
+#: What runs checkpointed before a key existed had, so that they still resume.
+_LEGACY = {"front": "raw", "label_knee": 0.0}
 
 
 def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
@@ -54,7 +58,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         patience: int = DEFAULTS["patience"], min_delta: float = DEFAULTS["min_delta"],
         val_fraction: float = DEFAULTS["val_fraction"], device: str = "cpu", resume: bool = True,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
-        procs: int = 1, progress: bool = True, base_model=None) -> Path:
+        procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
+        label_knee: float = 0.0) -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -91,6 +96,13 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     base_model
         Motor reflex only: the voluntary model file whose predictions are subtracted from the
         labels (:mod:`biolab.train.motor`).
+    front
+        The fixed stage between the ONV and the network (:data:`biolab.nets.fronts.FRONTS`;
+        default the paper's raw ONV).
+    label_knee
+        Learn the labels compressed as ``k · asinh(y / k)`` (:mod:`biolab.nets.scaled`; label
+        units, 0: plain MSE as the paper). The validation MSE is then that of the compressed
+        labels (``_validate``).
 
     Returns
     -------
@@ -101,7 +113,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   batch=batch, lr=lr, lr_decay=lr_decay, seed=seed, patience=patience,
                   min_delta=min_delta, val_fraction=val_fraction, device=device, resume=resume,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
-                  base_model=None if base_model is None else str(Path(base_model).resolve()))
+                  base_model=None if base_model is None else str(Path(base_model).resolve()),
+                  front=front, label_knee=label_knee)
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -145,8 +158,15 @@ def _config(kw, data: ChunkedData) -> dict:
                           f"allowed: {', '.join(net)}")
     net.update(kw["net"] or {})
     net["hidden"] = [int(h) for h in net["hidden"]]
+    check_range("training", "label_knee", kw["label_knee"], 0.0, None)
+    front = make_front(kw["front"])
+    if front.name != "raw" and not data.shared_input_scale:
+        raise BiolabError(f"the {front.name!r} front reads ONVs; {data.path} holds {data.title} inputs "
+                          "(train it with front='raw')")
     return dict(dataset=str(Path(kw["dataset_dir"]).resolve()), n=data.n, eye=kw["eye"], net=net,
-                in_features=data.num_features, out_features=data.num_outputs, epochs=int(kw["epochs"]),
+                front=front.name, label_knee=float(kw["label_knee"]),
+                in_features=front.out_features(data.num_features), out_features=data.num_outputs,
+                epochs=int(kw["epochs"]),
                 batch=int(kw["batch"]), lr=float(kw["lr"]), lr_decay=float(kw["lr_decay"]),
                 betas=list(DEFAULTS["betas"]), eps=DEFAULTS["eps"], seed=int(kw["seed"]),
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
@@ -162,15 +182,17 @@ def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
         raise BiolabError(f"{out} already holds a training run (epoch {ckpt['epoch']}); pass --resume "
                           "(resume=True) to continue it, or choose another output folder")
     old = ckpt["config"]
-    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k)) != json.dumps(cfg.get(k))]
+    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k, _LEGACY.get(k))) != json.dumps(cfg.get(k))]
     if diff:
         raise BiolabError(f"{out} holds a run with another configuration ({', '.join(diff)} differ); "
                           "choose another output folder to train this one")
     return ckpt
 
 
-def _standardization(data: ChunkedData, rows) -> dict:
-    """Per-feature input mean and scale, and per-output mean and spread, in one streamed pass.
+def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 0.0) -> dict:
+    """Per-feature input mean and scale, and per-output mean and spread, in one streamed pass,
+    of the ``front``'s outputs and of the labels compressed by ``knee`` (what the network sees
+    and learns).
 
     Where the data say so (``shared_input_scale``: ONVs) the inputs share one scale, the
     root-mean-square of the per-photoreceptor spreads: scaling each photoreceptor by its own
@@ -180,12 +202,15 @@ def _standardization(data: ChunkedData, rows) -> dict:
     carries. Inputs of mixed units (motor features) get their own spreads, floored at 1% of the
     mean spread so that a constant input stays 0 instead of dividing by zero.
     """
-    s1 = np.zeros(data.num_features); s2 = np.zeros(data.num_features)
+    stage = make_front(front)
+    width = stage.out_features(data.num_features)
+    s1 = np.zeros(width); s2 = np.zeros(width)
     t1 = np.zeros(data.num_outputs); t2 = np.zeros(data.num_outputs); count = 0
     for i, r in enumerate(rows):
         if r.size:
             x, y = data.read_chunk(i, r)
-            x, y = x.astype(np.float64), y.astype(np.float64)
+            x = stage(torch.from_numpy(x)).numpy().astype(np.float64)
+            y = compress(torch.from_numpy(y).double(), knee).numpy()
             s1 += x.sum(0); s2 += (x * x).sum(0); t1 += y.sum(0); t2 += (y * y).sum(0)
             count += len(x)
     mean, tmean = s1 / count, t1 / count
@@ -201,6 +226,10 @@ def _standardization(data: ChunkedData, rows) -> dict:
 
 def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
     """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs.
+
+    With a label knee it is the MSE of the compressed labels (still in the labels' units), the
+    quantity the network is trained on, so that the best epoch is the one that foveates best
+    near the fovea rather than the one whose far-periphery errors happen to be smallest.
 
     Only samples whose input can predict the label count (``ChunkedData.informative``): a
     foveation pair whose ONV is all black (the sphere outside the field, or only its unlit side
@@ -218,14 +247,15 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
             keep = stream.data.informative(x[part])
             xb = torch.from_numpy(x[part][keep]).to(device)
             yb = torch.from_numpy(y[part][keep]).to(device)
-            sq += float(((model(xb) - yb) ** 2).sum(dtype=torch.float64))
+            sq += float(((compress(model(xb), model.knee) - compress(yb, model.knee)) ** 2).sum(dtype=torch.float64))
             count += yb.numel()
     sq, count = ctx.all_sum([sq, count])
     return sq / count if count and math.isfinite(sq) else float("nan")
 
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
-           val_fraction, device, resume, pairs, buffer_chunks, progress, base_model) -> None:
+           val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
+           label_knee) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -242,10 +272,12 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     train = ChunkStream(data, split.train, cfg["batch"], seed=cfg["seed"], buffer_chunks=cfg["buffer_chunks"])
     val = ChunkStream(data, split.val, max(cfg["batch"], 1024), shuffle=False,
                       buffer_chunks=cfg["buffer_chunks"])
-    stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(data, split.train).items()}
-    dnn = VisionDNN(data.num_features, data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
+    stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(
+        data, split.train, cfg["front"], cfg["label_knee"]).items()}
+    dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
-    model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"]).to(dev)
+    model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
+                      front=cfg["front"], knee=cfg["label_knee"]).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
     decay = cfg["lr_decay"]
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: 1.0 / (1.0 + decay * step))
@@ -266,8 +298,6 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         from torch.nn.parallel import DistributedDataParallel
 
         step = DistributedDataParallel(model.net, device_ids=[dev.index] if dev.type == "cuda" else None)
-    out_scale = model.out_scale
-    out_mean = model.out_mean
     if ctx.main:
         out.mkdir(parents=True, exist_ok=True)
         for stale in out.glob(".*.tmp"):       # a write cut short by a kill; its target is intact
@@ -286,7 +316,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         for x, y in batches:
             part = ctx.share(len(x))
             xb = torch.from_numpy(x[part]).to(dev, non_blocking=True)
-            yb = (torch.from_numpy(y[part]).to(dev, non_blocking=True) - out_mean) / out_scale
+            yb = model.encode(torch.from_numpy(y[part]).to(dev, non_blocking=True))
             err = (step(model.standardize(xb)) - yb) ** 2
             # Sum over this share / global count × world: DDP's mean over processes is then the
             # global batch's MSE whatever the shares' sizes.
