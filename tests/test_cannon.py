@@ -94,6 +94,61 @@ def test_tracker_fits_the_flight_to_the_lines_of_sight():
     assert np.median(lost) < 0.05 and max(lost) < 0.2, lost
 
 
+def _eyes_at(target, miss_left_deg=0.0):
+    from dataclasses import replace
+
+    from biolab import Binocular
+
+    left, right = (replace(e, head=np.eye(4)).looking_at(target) for e in Binocular())
+    return left.rotated(left.theta + miss_left_deg), right
+
+
+def test_yoke_turns_the_eye_whose_fovea_lost_the_ball_onto_what_the_other_sees():
+    from biolab.cannon import sight_lines, yoke
+
+    target = np.array([0.3, -0.2, 1.5])
+    left, right = _eyes_at(target, miss_left_deg=30.0)
+    delta = np.array([[0.4, -0.2], [0.0, 0.0]])     # the lost left network asks for little
+    origins, directions = sight_lines((left, right), delta)
+    depth = float(np.linalg.norm(target - origins[1]))
+    out = yoke((left, right), delta, origins, directions, depth, red=np.array([0.01, 2.0]))
+    assert np.allclose(out[1], delta[1])                          # the kept eye keeps its own
+    landed = left.rotated(left.theta + out[0, 0], left.phi + out[0, 1])
+    assert np.allclose(landed.angles_to(target), (landed.theta, landed.phi), atol=1e-6)
+    # both foveas still see red: neither is lost, the networks' rotations stand
+    assert yoke((left, right), delta, origins, directions, depth, red=np.array([1.0, 2.0])) is delta
+
+
+def test_foveal_red_counts_the_red_ball_on_the_fovea_only(body):
+    from biolab.cannon import foveal_red
+
+    eyes = body.eyes(layout_params=SMALL)
+    n = eyes[0].retina.n
+    ecc = np.asarray(eyes[0].retina.eccentricity_deg)
+    onv = np.full((2, 3 * n), 0.5)                                # grey everywhere
+    onv[0, :n][ecc < 2] = 0.9                                     # a red spot on the left fovea
+    onv[1, :n][ecc > 20] = 0.9                                    # red only far out on the right
+    red = foveal_red(onv, eyes)
+    assert red[0] == pytest.approx(0.4 * (ecc < 2).sum()) and red[1] == 0
+
+
+def test_lead_carries_the_gaze_along_the_predicted_flight():
+    from biolab.cannon import BallTracker, lead, sight_lines
+
+    g = np.array([0, -9.81, 0])
+    p0, v0 = np.array([0.4, 0.2, 2.0]), np.array([-0.5, 1.0, -3.0])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    left, right = _eyes_at(flight(0.3))
+    tracker = BallTracker(g)
+    for t in np.arange(0, 0.32, 0.02):
+        eyes = _eyes_at(flight(t))
+        tracker.add(t, *sight_lines(eyes, np.zeros((2, 2))))
+    ahead = lead((left, right), tracker, 0.3, 0.02)
+    for eye, turn in zip((left, right), ahead):
+        moved = eye.rotated(eye.theta + turn[0], eye.phi + turn[1])
+        assert np.allclose(moved.angles_to(flight(0.32)), (moved.theta, moved.phi), atol=1e-6)
+
+
 def test_plan_takes_the_best_reached_point_earliest():
     from biolab.cannon import Workspace, plan
 
@@ -138,7 +193,8 @@ def test_perfect_eyes_intercept(body):
     loop = CannonLoop(None, None, seed=0, body=body)
     result = loop.shoot(0)    # one of the 88 of 100 this motor side intercepts (README "The cannon")
     assert result.intercepted and result.touched == result.limb == result.aim
-    assert result.aim_error < 0.02 and result.foveation_error < 3
+    # every frame shows the world at its own time, so perfect lines of sight fit the flight exactly
+    assert result.aim_error < 1e-3 and result.foveation_error < 3
     assert result.frames and all(f.triangulated for f in result.frames)
     with pytest.raises(BiolabError, match="neither"):
         CannonLoop(object(), None, body=body)

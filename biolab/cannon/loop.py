@@ -15,6 +15,8 @@ below the balls). The cannon fires shot ``k``
 2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
 3. the two lines of sight through the networks' ball directions go to the ballistic tracker,
    which refits the flight to all frames' lines of sight (:mod:`biolab.cannon.perception`);
+   an eye whose fovea lost the ball is yoked to the other; once the flight is sure, each eye's
+   rotation also leads the ball to where it will be at the next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
    :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen on the first frames'
@@ -56,7 +58,7 @@ import numpy as np
 
 from ..errors import BiolabError, check_range
 from .intercept import plan, workspaces
-from .perception import BallTracker, Foveation, OracleFoveation, sight_lines
+from .perception import BallTracker, Foveation, OracleFoveation, foveal_red, lead, sight_lines, yoke
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place.
@@ -87,6 +89,9 @@ COMMIT_SPREAD_M = 0.05
 #: arrival that is imminent only because its depth is wrong.
 COMMIT_LATEST_S = 0.4
 COMMIT_LATE_SPREAD_M = 0.25
+#: The eyes lead the ball along the tracker's prediction once it is this certain (standard
+#: error, m, of the position one frame ahead).
+PURSUIT_SPREAD_M = 0.05
 #: Foveation error (deg) below which an eye counts as on the ball.
 FOVEATED_DEG = 5.0
 #: Eye rotation (deg) that marks a saccade's onset (saccade latency).
@@ -304,6 +309,9 @@ class CannonLoop:
         body, d, clock = self.body, self.body.data, _time.perf_counter
         t = d.time - f.t_launch
         tic = clock()
+        # mj_step leaves the poses it started from: without this the retinas would see the
+        # world one physics step (2 ms) before the frame's time, except right after the launch
+        mujoco.mj_kinematics(body.model, d)
         eyes = body.eyes(**self.eye_params)
         self.scene.sync()
         tac = clock()
@@ -316,6 +324,13 @@ class CannonLoop:
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
         hit = f.tracker.add(t, origins, directions)
+        seen = delta
+        if hit is not None:
+            f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
+        elif f.depth is not None:
+            delta = yoke(eyes, delta, origins, directions, f.depth, foveal_red(onv, eyes))
+        if f.tracker.ready and f.tracker.spread(t + 1.0 / self.vision_hz) < PURSUIT_SPREAD_M:
+            delta = delta + lead(eyes, f.tracker, t, 1.0 / self.vision_hz)
         Foveation.command_eyes(body, delta)
         if f.head is not None:
             f.head_gaze = self._head_gaze(directions)
@@ -339,7 +354,7 @@ class CannonLoop:
                     f.path = MinimumJerk(start, p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1))
                     f.path_t0 = t
                 f.aim = p
-        f.frames.append(self._log(f, t, eyes, delta, hit is not None))
+        f.frames.append(self._log(f, t, eyes, seen, hit is not None))
         f.stages["tracking"] += clock() - tic
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
@@ -385,9 +400,10 @@ class CannonLoop:
         m, d, shot = self.body.model, self.body.data, f.shot
         aim_error = np.nan
         if f.aim is not None:
-            # where the ball truly was at the aim time: its drag-free flight from the launch
-            dt = f.aim.time
-            true = f.launch + shot.velocity * dt + 0.5 * m.opt.gravity * dt ** 2
+            # where the ball truly was at the aim time: its drag-free flight from the launch as
+            # MuJoCo's semi-implicit Euler steps it (velocity first), ½ g h t below the parabola
+            dt, g = f.aim.time, m.opt.gravity
+            true = f.launch + (shot.velocity + 0.5 * g * m.opt.timestep) * dt + 0.5 * g * dt ** 2
             aim_error = float(np.linalg.norm(f.aim.point - true))
         errors = np.array([[x.error_left, x.error_right] for x in f.frames])
         on = np.flatnonzero((errors < FOVEATED_DEG).all(axis=1))
@@ -428,6 +444,7 @@ class _Flight:
     eyes_y: float
     rng: np.random.Generator
     limb: str | None = None
+    depth: float | None = None
     path: object = None
     path_t0: float = 0.0
     plan_time: float = np.nan

@@ -6,6 +6,10 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
 * **Saccades and pursuit** (:meth:`Foveation.command_eyes`): each eye's position servo is sent to
   its current angles plus the network's rotation (clipped to the joint range). A far target
   makes a saccade; a moving one, re-foveated every frame, is pursued.
+* **Both eyes on one ball** (:func:`yoke`): when the lines of sight do not meet and one eye's
+  fovea has lost the red ball, that eye is turned onto what the other eye sees.
+* **Pursuit ahead of the ball** (:func:`lead`): once the flight is known, each eye's rotation
+  also carries it along the predicted flight to the next frame.
 * **Where the ball is** (:func:`triangulate`): the lines of sight *through the estimated ball
   directions* (gaze plus the network's rotation) of both eyes, and the midpoint of their
   closest approach. Vergence is the only depth cue, so depth errors grow as distance² over the
@@ -27,8 +31,12 @@ MAX_SKEW_M = 0.08
 DEPTH_RANGE_M = (0.1, 6.0)
 #: Triangulated frames the tracker needs before it predicts.
 MIN_ESTIMATES = 4
-#: Scale of the tracker's robust loss (deg): angular errors well beyond it count linearly, not squared.
+#: Scale of the tracker's robust loss (deg): angular errors well beyond it count little.
 ANGLE_SCALE_DEG = 1.0
+#: Radius (deg) of the fovea whose red response tells whether an eye still has the ball.
+FOVEA_DEG = 3.0
+#: An eye whose foveal red is below this share of the other eye's has lost the ball (:func:`yoke`).
+LOST_RED_SHARE = 0.2
 
 
 class Foveation:
@@ -131,6 +139,70 @@ def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         origins[e] = head[:3, :3] @ np.asarray(eye.position, float) + head[:3, 3]
         directions[e] = head[:3, :3] @ gaze_direction(eye.theta + delta[e, 0], eye.phi + delta[e, 1])
     return origins, directions
+
+
+def foveal_red(onv: np.ndarray, eyes, radius_deg: float = FOVEA_DEG) -> np.ndarray:
+    """Each eye's red-ON response (:class:`biolab.nets.fronts.RedOn`) summed within ``radius_deg``
+    of its fovea: how much of the red ball the eye has on its fovea. (2,) from (2, F) RGB ONVs."""
+    out = np.empty(len(eyes))
+    for e, eye in enumerate(eyes):
+        r, g, b = np.asarray(onv[e], float).reshape(3, -1)
+        central = np.asarray(eye.retina.eccentricity_deg) < radius_deg
+        out[e] = np.maximum(r - np.maximum(g, b), 0.0)[central].sum()
+    return out
+
+
+def yoke(eyes, delta: np.ndarray, origins: np.ndarray, directions: np.ndarray, depth: float,
+         red: np.ndarray) -> np.ndarray:
+    """Both eyes' rotations when their lines of sight do not meet: a lost eye follows the other.
+
+    A network that loses the ball sends its eye away, and from tens of degrees off it cannot find
+    the ball again (its errors there are as large as the eccentricity). As Hering's law yokes the
+    two eyes, an eye whose fovea sees less than :data:`LOST_RED_SHARE` of the other's red
+    (:func:`foveal_red`) is taken for lost and turned onto the point the other eye sees at
+    ``depth`` (the last triangulated distance); the other keeps its own rotation. What the eye
+    sees decides, not what its network says: a network that sees no ball asks for a small
+    rotation, so "the eye that asks for more is lost" picks the wrong one (tried: fewer balls
+    intercepted).
+
+    Parameters
+    ----------
+    eyes:
+        The (left, right) :class:`biolab.eye.Eye` now.
+    delta:
+        (2, 2) the networks' (Δθ, Δφ), degrees.
+    origins, directions:
+        Their lines of sight (:func:`sight_lines`).
+    depth:
+        Distance (m) along the kept eye's line of sight.
+    red:
+        (2,) :func:`foveal_red` of the frame.
+
+    Returns
+    -------
+    np.ndarray
+        (2, 2) rotations, degrees (``delta`` itself when neither eye is lost).
+    """
+    kept = int(np.argmax(red))
+    lost = 1 - kept
+    if not red[lost] < LOST_RED_SHARE * red[kept]:
+        return delta
+    theta, phi = eyes[lost].angles_to(origins[kept] + depth * directions[kept])
+    out = np.array(delta, dtype=float)
+    out[lost] = (theta - eyes[lost].theta + 180.0) % 360.0 - 180.0, phi - eyes[lost].phi
+    return out
+
+
+def lead(eyes, tracker: "BallTracker", now: float, ahead: float) -> np.ndarray:
+    """(2, 2) rotations (deg) that carry each eye's gaze along the tracker's predicted flight from
+    ``now`` to ``now + ahead``: the velocity part of smooth pursuit, so that the eye lands where
+    the ball will be when it next looks, not where it was."""
+    here, there = tracker.predict([now, now + ahead])
+    out = np.empty((2, 2))
+    for e, eye in enumerate(eyes):
+        (t0, p0), (t1, p1) = eye.angles_to(here), eye.angles_to(there)
+        out[e] = (t1 - t0 + 180.0) % 360.0 - 180.0, p1 - p0
+    return out
 
 
 def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, float] | None:
