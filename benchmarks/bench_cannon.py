@@ -2,17 +2,20 @@
 
 What is measured
 ----------------
-A :class:`biolab.cannon.CannonLoop` with the paper's retinas (3,600 photoreceptors per eye) and
-two foveation networks of the paper's size (untrained: a network's cost does not depend on its
-weights) fires ``SHOTS`` shots at its defaults (50 Hz vision, spp 1, int8 networks, the limb's
+A :class:`biolab.cannon.CannonLoop` with the paper's retinas (3,600 photoreceptors per eye),
+steered by perfect eyes so that its limbs move as when the eyes see, fires ``SHOTS`` shots at
+its defaults (50 Hz vision, spp 1, int8 networks, the limb's
 teacher every 5 steps, the neck's controller every 5 steps). Each shot's stage timers
 (:data:`biolab.cannon.loop.STAGES`) are summed and divided by the simulated time: wall seconds
-per simulated second, whose sum is the inverse of the real-time factor. The bar of issue 5 is a
+per simulated second, whose sum is the inverse of the real-time factor. The "vision_dnns"
+stage is the measured cost of the two foveation networks of the default recipe's shape (the
+red-ON front's 3,600 inputs, the paper's hidden layers; untrained: a network's cost does not
+depend on its weights) in the loop's int8 stack, at the vision rate, in place of the oracle's. The bar of issue 5 is a
 real-time factor of at least 1.0 on 2 cores.
 
 The loop runs 2 of the paper's 20 networks. Beside it, the same process times what the other 18
-would cost per simulated second at the loop's rates: the 8 limb vision networks (10,800 → 3) in
-the same int8 stack as the 2 foveation ones (10 per vision frame, against the 2 the loop runs),
+would cost per simulated second at the loop's rates: the 8 limb vision networks (10,800 → 3, raw ONV) in
+a second int8 stack (they do not share the foveation networks' front),
 and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the left arm's input
 sizes) per motor step, on one torch thread as the loop runs its own; ``projected`` adds them to
 the loop's stages.
@@ -44,35 +47,43 @@ def run(quick: bool = False) -> dict:
     from biolab.cannon import CannonLoop
     from biolab.cannon.loop import STAGES
     from biolab.control import MotorFeatures
-    from biolab.nets import QuantizedVisionStack, VisionDNN
+    from biolab.nets import QuantizedVisionStack, ScaledNet, VisionDNN
     from biolab.nets.motor import reflex_dnn, voluntary_dnn
 
     torch.manual_seed(0)
-    left, right = VisionDNN(10800, 2), VisionDNN(10800, 2)
-    loop = CannonLoop(left, right, seed=0)
+    # the default cannon networks' shape: the red-ON front (3,600 inputs) and the paper's layers
+    left, right = (ScaledNet(VisionDNN(3600, 2, seed=k), torch.zeros(3600), torch.ones(3600), torch.zeros(2),
+                             torch.ones(2), front="red_on", knee=2.0) for k in (0, 1))
+    # Perfect eyes drive the loop so that the limb is sent and the teacher runs as it does when
+    # the eyes see (untrained networks never become sure of a flight, and no limb would move);
+    # the networks' own cost per frame, timed below, takes the place of the oracle's.
+    loop = CannonLoop(None, None, seed=0)
     shots = 1 if quick else SHOTS
     results = [loop.shoot(k) for k in range(shots)]
     sim = sum(r.sim_time for r in results)
     stages = {k: sum(r.stages[k] for r in results) / sim for k in STAGES}
-    wall = sum(r.wall_time for r in results) / sim
 
     # what the 18 networks the loop does not run yet would add
-    limb = [VisionDNN(10800, 3) for _ in range(8)]
-    two, ten = QuantizedVisionStack([left, right], [0, 1]), QuantizedVisionStack([left, right, *limb],
-                                                                                 [0, 1] + [0, 1] * 4)
+    # the limb vision networks read the raw ONV, so they are a second stack beside the loop's
+    limb = QuantizedVisionStack([VisionDNN(10800, 3, seed=k) for k in range(8)], [0, 1] * 4)
+    two = QuantizedVisionStack([left, right], [0, 1])
     x = torch.rand(2, 1, 10800)
     calls = 5 if quick else 40
     threads = torch.get_num_threads()
     torch.set_num_threads(1)           # as the loop runs its networks (biolab.cannon.Foveation)
     with torch.no_grad():
-        t2, t10 = _per_call(lambda: two(x), calls), _per_call(lambda: ten(x), calls)
+        t2, t8 = _per_call(lambda: two(x), calls), _per_call(lambda: limb(x), calls)
+        t10 = t2 + t8
         arm = MotorFeatures.of(loop.body, "left_arm")
         motor = [(voluntary_dnn(arm.voluntary_inputs, arm.muscles), torch.rand(1, arm.voluntary_inputs))
                  for _ in range(5)] + [(reflex_dnn(arm.muscles), torch.rand(1, arm.reflex_size)) for _ in range(5)]
         tm = _per_call(lambda: [net(v) for net, v in motor], calls)
     torch.set_num_threads(threads)
     vision_hz, motor_hz = loop.vision_hz, 1.0 / (loop.motor_steps * loop.body.model.opt.timestep)
-    extra = {"limb_vision_dnns": (t10 - t2) * vision_hz, "motor_dnns": tm * motor_hz}
+    oracle = stages["vision_dnns"]
+    stages["vision_dnns"] = t2 * vision_hz
+    wall = sum(r.wall_time for r in results) / sim - oracle + stages["vision_dnns"]
+    extra = {"limb_vision_dnns": t8 * vision_hz, "motor_dnns": tm * motor_hz}
     projected = wall + sum(extra.values())
     return {"shots": shots, "simulated_s": round(sim, 3),
             "wall_s_per_simulated_s": {k: round(v, 4) for k, v in stages.items()},
