@@ -19,10 +19,10 @@ below the balls). The cannon fires shot ``k``
    rotation also leads the ball to where it will be at the next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
-   :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen on the first frames'
-   guess of a far ball's depth is often the wrong one, and the choice is kept; the limb's end
-   effector follows a minimum-jerk path there, timed to arrive with the ball, which is
-   re-planned when the aim point moves by more than :data:`REPLAN_M`.
+   :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen
+   on the first frames' guess of a far ball's depth is often the wrong one, and the choice is
+   kept; the limb's end effector follows a minimum-jerk path there, timed to arrive with the
+   ball, which is re-planned when the aim point moves by more than :data:`REPLAN_M`.
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
@@ -324,7 +324,7 @@ class CannonLoop:
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
         hit = f.tracker.add(t, origins, directions)
-        seen = delta
+        networks = delta                  # what the networks said, for the frame log
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
         elif f.depth is not None:
@@ -354,7 +354,7 @@ class CannonLoop:
                     f.path = MinimumJerk(start, p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1))
                     f.path_t0 = t
                 f.aim = p
-        f.frames.append(self._log(f, t, eyes, seen, hit is not None))
+        f.frames.append(self._log(f, t, eyes, networks, hit is not None))
         f.stages["tracking"] += clock() - tic
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
