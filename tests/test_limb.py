@@ -211,7 +211,7 @@ def test_foveation_dnns_saccade_from_a_perturbed_gaze(tmp_path, sampler):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["synth", "limb", "--complex", "neck", "--n", "2"], "not one of left_arm"),
+    (["synth", "limb", "--complex", "neck", "--n", "2"], "is not a limb; choose one of left_arm"),
     (["synth", "limb", "--complex", "left_arm", "--n", "0"], "n=0"),
     (["synth", "limb", "--complex", "left_arm", "--n", "2", "--chunk", "0"], "chunk=0"),
     (["synth", "limb", "--complex", "left_arm", "--n", "2", "--foveation", "nowhere.pt,"], "no foveation model file"),

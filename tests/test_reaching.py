@@ -176,7 +176,7 @@ def test_cli_errors_are_one_line(argv, word, capsys):
 
 
 def test_bad_input(body):
-    with pytest.raises(BiolabError, match="reaching complex"):
+    with pytest.raises(BiolabError, match="reach: .neck. is not a limb"):
         draw_reach(body, "neck", np.random.default_rng(0))
     reach = draw_reach(body, "left_arm", np.random.default_rng(0))
     with pytest.raises(BiolabError, match="frame time"):

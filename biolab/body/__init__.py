@@ -20,6 +20,6 @@ from .assembly import build_body
 from .body import Body
 from .cannon import Ball, Cannon  # noqa: E402
 from .defaults import BodyConfig  # noqa: E402
-from .groups import GROUPS, PARTS, MuscleGroup  # noqa: E402
+from .groups import GROUPS, LIMBS, PARTS, MuscleGroup, check_limb  # noqa: E402
 
-__all__ = ["build_body", "Body", "BodyConfig", "Cannon", "Ball", "MuscleGroup", "GROUPS", "PARTS"]
+__all__ = ["build_body", "Body", "BodyConfig", "Cannon", "Ball", "MuscleGroup", "GROUPS", "LIMBS", "PARTS", "check_limb"]

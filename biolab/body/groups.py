@@ -19,6 +19,15 @@ from ..errors import BiolabError
 PARTS = ("torso", "head", "neck", "left_arm", "right_arm", "left_leg", "right_leg", "eye_left",
          "eye_right", "stool", "floor", "ball", "cannon")
 GROUPS = ("neck", "left_arm", "right_arm", "left_leg", "right_leg", "torso")
+#: The four limbs: the complexes that reach, kick and intercept (an end effector each).
+LIMBS = ("left_arm", "right_arm", "left_leg", "right_leg")
+
+
+def check_limb(name: str, who: str) -> str:
+    """``name`` if it is one of :data:`LIMBS`, else a one-line error that ``who`` raises."""
+    if name not in LIMBS:
+        raise BiolabError(f"{who}: {name!r} is not a limb; choose one of {', '.join(LIMBS)}")
+    return name
 PART_ROOTS = {"myoarm_l_root": "left_arm", "myoarm_r_root": "right_arm", "femur_l": "left_leg",
               "femur_r": "right_leg", "head": "head", "eye_left": "eye_left", "eye_right": "eye_right",
               "stool": "stool", "cannon": "cannon", **{f"neck_C{k}": "neck" for k in range(1, 8)}}

@@ -56,6 +56,7 @@ from dataclasses import asdict, dataclass, field
 import mujoco
 import numpy as np
 
+from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
 from .intercept import plan, workspaces
 from .perception import BallTracker, Foveation, OracleFoveation, foveal_red, lead, sight_lines, yoke
@@ -71,8 +72,6 @@ READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.
 #: pose sync, both retinas' render, the foveation networks, tracking and planning (with the frame
 #: log), the neck's controller and the limb's teacher.
 STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "motor")
-#: Parts whose touch intercepts the ball.
-LIMB_PARTS = ("left_arm", "right_arm", "left_leg", "right_leg")
 #: Aim-point change (m) that re-plans the limb's path.
 REPLAN_M = 0.02
 #: The limb's path ends this long before the ball's predicted arrival, so it waits for the ball
@@ -214,7 +213,7 @@ class CannonLoop:
         self.workspaces = workspaces(body, seed)
         self.ready_qpos = self._ready_qpos()
         self.teachers, self.hold = {}, {}
-        for name in LIMB_PARTS:
+        for name in LIMBS:
             g = body.group(name)
             teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
                               rest=self.ready_qpos[m.jnt_qposadr[g.joints]].copy())
@@ -276,7 +275,7 @@ class CannonLoop:
         if not len(rows):
             return None
         parts = [self.parts[int(g)] for g in pairs[rows].ravel() if g != ball_geom]
-        return next((p for p in parts if p in LIMB_PARTS), parts[0] if parts else None)
+        return next((p for p in parts if p in LIMBS), parts[0] if parts else None)
 
     def shoot(self, shot: Shot | int) -> ShotResult:
         """Fire one shot and run the loop until it is intercepted or missed (module docstring)."""

@@ -36,8 +36,6 @@ from .targets import TargetRanges
 
 #: The scene name that selects this renderer in :class:`biolab.data.SynthConfig`.
 BODY_SCENE = "body"
-#: Limb groups whose posture is drawn per render call.
-LIMBS = ("left_arm", "right_arm", "left_leg", "right_leg")
 
 
 def _body_ranges() -> TargetRanges:
@@ -103,6 +101,7 @@ class BodyPairRenderer:
         self._positions = np.array([e.position for e in eyes])
 
     def _pose_body(self, rng: np.random.Generator, target) -> None:
+        from ..body.groups import LIMBS
         from ..control import sample_posture
         from ..control.evaluate import SPANS
         from ..reaching import show_target

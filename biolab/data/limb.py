@@ -51,11 +51,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.groups import LIMBS, check_limb
 from ..errors import BiolabError, check_range
 from . import store
 
 #: Complexes with a point end effector (the four limbs), and the limb vision DNNs' defaults.
-COMPLEXES = ("left_arm", "right_arm", "left_leg", "right_leg")
+COMPLEXES = LIMBS
 DEFAULTS = dict(chunk=128, spp=1, saccades=3, perturb_deg=10.0)
 #: The target must lie this far inside both eyes' joint ranges (degrees) to be drawn.
 EYE_MARGIN_DEG = 2.0
@@ -82,13 +83,6 @@ LAYOUT = store.Layout(
     compressed="onv",
     make="biolab synth limb --complex left_arm --n N -o",
 )
-
-
-def check_complex(name: str) -> str:
-    """Validate a limb's name (one line listing the known ones)."""
-    if name not in COMPLEXES:
-        raise BiolabError(f"limb vision: complex {name!r} is not one of {', '.join(COMPLEXES)}")
-    return name
 
 
 def _sha256(path) -> str:
@@ -126,7 +120,7 @@ class LimbSynthConfig:
     perturb_deg: float = DEFAULTS["perturb_deg"]
 
     def __post_init__(self):
-        check_complex(self.complex)
+        check_limb(self.complex, "limb vision")
         check_range("synth limb", "seed", self.seed, 0, 2**63 - 1, integer=True)
         check_range("synth limb", "chunk", self.chunk, 1, 1 << 16, integer=True)
         check_range("synth limb", "spp", self.spp, 1, 4096, integer=True)

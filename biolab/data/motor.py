@@ -48,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..body.groups import LIMBS, check_limb
 from ..errors import BiolabError, check_range
 from . import store
 
@@ -55,7 +56,7 @@ from . import store
 #: muscles (biolab.control.HeadController), but these trials, features (plan point minus
 #: effector, in metres) and controller are built for position targets of a hand or foot; the
 #: neck's orientation targets need their own (README, motor networks).
-COMPLEXES = ("left_arm", "right_arm", "left_leg", "right_leg")
+COMPLEXES = LIMBS
 DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 NOISE_TAU_S = 0.05
 PUSH_S = 0.04
@@ -88,9 +89,7 @@ def check_complex(name: str) -> str:
         raise BiolabError("the neck has no motor DNN data yet: biolab.control.HeadController turns the head "
                           "with the neck muscles, but motor data and features are built for position targets "
                           "of a hand or foot; choose " + ", ".join(COMPLEXES))
-    if name not in COMPLEXES:
-        raise BiolabError(f"complex {name!r} is not one of {', '.join(COMPLEXES)}")
-    return name
+    return check_limb(name, "motor data")
 
 
 @dataclass(frozen=True)

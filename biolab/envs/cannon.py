@@ -33,10 +33,10 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
 
 #: The complexes the agent drives, in the action's and the observation's order.
-LIMBS = ("left_arm", "right_arm", "left_leg", "right_leg")
 #: Defaults of the environment, in one place (the cannon loop's vision rate and horizon).
 DEFAULTS = {"spp": 1, "frame_skip": 10, "max_saccade_deg": 30.0, "effort_weight": 0.01, "after_s": 0.5}
 RENDER_SIZE = 128

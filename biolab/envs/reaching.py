@@ -80,11 +80,11 @@ class ReachingEnv(gymnasium.Env):
                  max_steps: int = DEFAULTS["max_steps"], effort_weight: float = DEFAULTS["effort_weight"],
                  tolerance: float = DEFAULTS["tolerance"]):
         from ..body import build_body
-        from ..reaching.episode import check_complex
+        from ..body.groups import check_limb
 
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise BiolabError(f"reaching env: render_mode={render_mode!r} must be None or 'rgb_array'")
-        self.group = check_complex(group)
+        self.group = check_limb(group, "reaching task")
         self.onv, self.discrepancy = bool(onv), bool(discrepancy)
         if not (self.onv or self.discrepancy):
             raise BiolabError("reaching env: with onv=False nothing shows the target; set discrepancy=True")

@@ -28,14 +28,15 @@ import mujoco
 import numpy as np
 from tqdm.auto import tqdm
 
+from ..body.groups import LIMBS, check_limb
 from ..control import MinimumJerk, ReachReport, Teacher
-from ..control.evaluate import REACH_DURATION_S, SETTLE_S, SPANS, draw_start_and_target
+from ..control.evaluate import REACH_DURATION_S, SETTLE_S, draw_start_and_target
 from ..errors import BiolabError, check_range
 
 #: A policy: ``policy(data, target, velocity, acceleration) -> Command``, advancing ``data`` one step.
 Policy = Callable[..., Any]
 #: Complexes that reach (arms) or kick (legs): the groups with a point end effector.
-COMPLEXES = tuple(SPANS)
+COMPLEXES = LIMBS
 #: Default instants of the pictures' frames, seconds after the start.
 FRAME_TIMES = (0.0, 0.3, 0.6, 1.0)
 
@@ -66,23 +67,16 @@ def draw_reach(body, group: str, rng: np.random.Generator) -> Reach:
     (the middle of the arm joints' ranges, the legs' whole range clear of contacts); the start
     posture is a second draw. The same generator state gives the same trial as ``reach_trials``.
     """
-    target = draw_start_and_target(body, check_complex(group), rng)
+    target = draw_start_and_target(body, check_limb(group, "reach"), rng)
     start = body.data.qpos.copy()
     body.reset()
     return Reach(group, start, target)
 
 
-def check_complex(group: str) -> str:
-    """Validate a reaching complex's name (one line listing the known ones)."""
-    if group not in COMPLEXES:
-        raise BiolabError(f"reach: {group!r} is not a reaching complex; known: {', '.join(COMPLEXES)}")
-    return group
-
-
 def teacher_policy(body, group: str) -> Policy:
     """The teacher of ``group`` holding the body's current posture as its rest posture
     (as :func:`biolab.control.reach_trials` builds it): its bound :meth:`~biolab.control.Teacher.step`."""
-    g = body.group(check_complex(group))
+    g = body.group(check_limb(group, "reach"))
     m, d = body.model, body.data
     return Teacher(m, g.actuators, g.joints, g.end_effector_site,
                    rest=d.qpos[m.jnt_qposadr[g.joints]].copy()).step
@@ -268,7 +262,7 @@ def run_reach(body, reach: Reach, policy: Policy | None = None, duration: float 
 def _run(body, reach: Reach, factory: Callable, duration: float, settle: float, frame_times,
          visible: bool) -> ReachEpisode:
     m, d = body.model, body.data
-    g = body.group(check_complex(reach.group))
+    g = body.group(check_limb(reach.group, "reach"))
     duration = check_range("reach", "duration", duration, 0.01, 10)
     settle = check_range("reach", "settle", settle, duration, 60)
     dt = m.opt.timestep
@@ -327,7 +321,7 @@ def reach_episodes(body, group: str, n: int = 4, seed: int = 0, policy_factory: 
     n = check_range("reach", "n", n, 1, 100000, integer=True)
     factory = teacher_policy if policy_factory is None else policy_factory
     rng = np.random.default_rng(seed)
-    episodes, report = [], ReachReport(check_complex(group))
+    episodes, report = [], ReachReport(check_limb(group, "reach"))
     for _ in tqdm(range(n), desc=f"reach {group}", disable=not progress):
         reach = draw_reach(body, group, rng)
         episode = _run(body, reach, factory, duration, settle, frame_times, visible)
