@@ -237,6 +237,11 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     other = CannonLoop(left, right, seed=3, passive=True, vision_hz=25, body=body)
     with pytest.raises(BiolabError, match="another configuration"):
         run_cannon(other, 3, out, progress=False, models=tiny_models)
+    # both eyes' files are called model.pt: each has its own digest, so swapped eyes are refused
+    digests = json.loads((out / "config.json").read_text())["models"]
+    assert len(digests) == 2 and digests[0] != digests[1]
+    with pytest.raises(BiolabError, match="another configuration"):
+        run_cannon(loop, 3, out, progress=False, models=tiny_models[::-1])
 
 
 def test_model_cache_is_reused_and_keyed_by_recipe(tmp_path, monkeypatch, tiny_models):

@@ -18,13 +18,13 @@ another (each from the seated rest posture, so shot ``k`` depends only on the ru
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
 
+from ..data.store import file_sha256
 from ..errors import BiolabError, check_range
 from .loop import FOVEATED_DEG, STAGES, FrameLog, ShotResult
 
@@ -155,14 +155,16 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     video_shots:
         Shots to record into ``out/cannon.gif``.
     models:
-        Paths of the model files (their digests go into ``config.json``).
+        Paths of the model files (left, right; their digests go into ``config.json``, so that a
+        rerun with other networks is refused).
     """
     from tqdm.auto import tqdm
 
     from .video import VideoRecorder
 
     n = check_range("cannon", "balls", n, 1, 100000, integer=True)
-    config = {**loop.config, "models": {str(Path(p).name): _digest(p) for p in models}}
+    # one digest per model file, in order: both eyes' files are called model.pt
+    config = {**loop.config, "models": [file_sha256(p)[:16] for p in models]}
     done = _resume(out, config) if out is not None else []
     results = [r for r in done if r.index < n]
     video_shots = [k for k in video_shots if k >= len(results)]
@@ -254,10 +256,6 @@ def _write_csv(path: Path, rows: list[dict]) -> None:
 def _median(values) -> float:
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
     return float(np.median(v)) if len(v) else float("nan")
-
-
-def _digest(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:16]
 
 
 def _json(v):

@@ -44,7 +44,6 @@ logic and chunk writer are the foveation data's (:mod:`biolab.data.store`).
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,10 +82,6 @@ LAYOUT = store.Layout(
     compressed="onv",
     make="biolab synth limb --complex left_arm --n N -o",
 )
-
-
-def _sha256(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -141,7 +136,7 @@ class LimbSynthConfig:
         """What the gaze depends on: the mode, and with DNNs their contents (not their paths)."""
         if self.foveation is None:
             return {"mode": "ideal"}
-        return {"mode": "dnn", "sha256": [None if p is None else _sha256(p) for p in self.foveation],
+        return {"mode": "dnn", "sha256": [None if p is None else store.file_sha256(p) for p in self.foveation],
                 "saccades": self.saccades, "perturb_deg": self.perturb_deg}
 
     def attrs(self, body, features: int) -> dict:

@@ -96,6 +96,11 @@ def code_version() -> str:
     return f"{__version__}+{commit}" if commit else __version__
 
 
+def file_sha256(path) -> str:
+    """The sha256 hex digest of a file's bytes (what a run records of the files it used)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def scene_digest(scene) -> tuple[str, str]:
     """(name or path, sha256 of the XML) of a scene given by name or path.
 
@@ -118,7 +123,7 @@ def scene_digest(scene) -> tuple[str, str]:
         path = scene_path(str(scene))
     if not path.is_file():
         raise BiolabError(f"no scene file {str(scene)!r}; give an XML path or a bundled scene name")
-    return str(scene), hashlib.sha256(path.read_bytes()).hexdigest()
+    return str(scene), file_sha256(path)
 
 
 def _compressor():
