@@ -144,12 +144,13 @@ def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def foveal_red(onv: np.ndarray, eyes, radius_deg: float = FOVEA_DEG) -> np.ndarray:
     """Each eye's red-ON response (:class:`biolab.nets.fronts.RedOn`) summed within ``radius_deg``
     of its fovea: how much of the red ball the eye has on its fovea. (2,) from (2, F) RGB ONVs."""
-    out = np.empty(len(eyes))
-    for e, eye in enumerate(eyes):
-        r, g, b = np.asarray(onv[e], float).reshape(3, -1)
-        central = np.asarray(eye.retina.eccentricity_deg) < radius_deg
-        out[e] = np.maximum(r - np.maximum(g, b), 0.0)[central].sum()
-    return out
+    import torch
+
+    from ..nets.fronts import RedOn
+
+    red = RedOn()(torch.from_numpy(np.asarray(onv, dtype=np.float32))).numpy()
+    return np.array([red[e][np.asarray(eye.retina.eccentricity_deg) < radius_deg].sum()
+                     for e, eye in enumerate(eyes)], dtype=float)
 
 
 def yoke(eyes, delta: np.ndarray, origins: np.ndarray, directions: np.ndarray, depth: float,
