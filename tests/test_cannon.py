@@ -35,6 +35,32 @@ def tiny_models(tmp_path_factory):
     return default_models(TINY_RECIPE, root=tmp_path_factory.mktemp("cache"), progress=False)
 
 
+def test_eccentricity_errors_bin_the_held_out_pairs(tiny_models):
+    import torch
+
+    from biolab.cannon.models import eccentricity_errors
+    from biolab.train import load_model
+    from biolab.train.dataset import FoveationData
+
+    model = load_model(tiny_models[0])
+    data_dir = tiny_models[0].parent.parent / "data"
+    bins = ((0, 30), (30, 90))
+    table = eccentricity_errors(model, data_dir, "left", bins=bins)
+    # oracle: the same split recomputed here, every informative validation pair in one bin
+    data = FoveationData(data_dir, "left")
+    rows = data.split(model.meta["config"]["seed"], model.meta["config"]["val_fraction"]).val
+    x, y = (np.concatenate(a) for a in zip(*(data.read_chunk(i, r) for i, r in enumerate(rows) if r.size)))
+    keep = data.informative(x)
+    with torch.no_grad():
+        err = np.linalg.norm(model(torch.from_numpy(x[keep])).numpy() - y[keep], axis=1)
+    assert sum(r["pairs"] for r in table) == keep.sum()
+    assert [(r["lo"], r["hi"]) for r in table] == list(bins)
+    whole = eccentricity_errors(model, data_dir, "left", bins=((0, 90),))[0]
+    assert whole["median"] == pytest.approx(np.median(err), rel=1e-5)
+    assert whole["p90"] == pytest.approx(np.percentile(err, 90), rel=1e-5)
+    assert all(r["p90"] >= r["median"] for r in table if r["pairs"])
+
+
 def test_triangulate_closed_form():
     from biolab.cannon import triangulate
 
@@ -120,7 +146,7 @@ def test_yoke_turns_the_eye_whose_fovea_lost_the_ball_onto_what_the_other_sees()
 
 
 def test_foveal_red_counts_the_red_ball_on_the_fovea_only(body):
-    from biolab.cannon import foveal_red
+    from biolab.cannon import fovea_mask, foveal_red
 
     eyes = body.eyes(layout_params=SMALL)
     n = eyes[0].retina.n
@@ -128,7 +154,7 @@ def test_foveal_red_counts_the_red_ball_on_the_fovea_only(body):
     onv = np.full((2, 3 * n), 0.5)                                # grey everywhere
     onv[0, :n][ecc < 2] = 0.9                                     # a red spot on the left fovea
     onv[1, :n][ecc > 20] = 0.9                                    # red only far out on the right
-    red = foveal_red(onv, eyes)
+    red = foveal_red(onv, fovea_mask(eyes))
     assert red[0] == pytest.approx(0.4 * (ecc < 2).sum()) and red[1] == 0
 
 

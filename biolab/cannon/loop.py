@@ -59,7 +59,7 @@ import numpy as np
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
 from .intercept import plan, workspaces
-from .perception import BallTracker, Foveation, OracleFoveation, foveal_red, lead, sight_lines, yoke
+from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, foveal_red, lead, sight_lines, yoke
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place.
@@ -208,6 +208,7 @@ class CannonLoop:
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
         self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
         self.eye_params = eye_params(left)
+        self.fovea = fovea_mask(body.eyes(**self.eye_params))
         self.tone = body.neck_tone()
         self.neck = body.group("neck").actuators
         self.workspaces = workspaces(body, seed)
@@ -327,7 +328,7 @@ class CannonLoop:
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
         elif f.depth is not None:
-            delta = yoke(eyes, delta, origins, directions, f.depth, foveal_red(onv, eyes))
+            delta = yoke(eyes, delta, origins, directions, f.depth, foveal_red(onv, self.fovea))
         if f.tracker.ready and f.tracker.spread(t + 1.0 / self.vision_hz) < PURSUIT_SPREAD_M:
             delta = delta + lead(eyes, f.tracker, t, 1.0 / self.vision_hz)
         Foveation.command_eyes(body, delta)

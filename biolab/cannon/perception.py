@@ -141,16 +141,22 @@ def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return origins, directions
 
 
-def foveal_red(onv: np.ndarray, eyes, radius_deg: float = FOVEA_DEG) -> np.ndarray:
-    """Each eye's red-ON response (:class:`biolab.nets.fronts.RedOn`) summed within ``radius_deg``
-    of its fovea: how much of the red ball the eye has on its fovea. (2,) from (2, F) RGB ONVs."""
+def fovea_mask(eyes, radius_deg: float = FOVEA_DEG) -> np.ndarray:
+    """(2, N) bool: each eye's photoreceptors within ``radius_deg`` of its fovea (retinas do not
+    change during a run, so a loop computes this once)."""
+    return np.stack([np.asarray(eye.retina.eccentricity_deg) < radius_deg for eye in eyes])
+
+
+def foveal_red(onv: np.ndarray, fovea: np.ndarray) -> np.ndarray:
+    """Each eye's red-ON response (:class:`biolab.nets.fronts.RedOn`) summed over its fovea
+    (:func:`fovea_mask`): how much of the red ball the eye has on its fovea. (2,) from (2, F)
+    RGB ONVs."""
     import torch
 
     from ..nets.fronts import RedOn
 
     red = RedOn()(torch.from_numpy(np.asarray(onv, dtype=np.float32))).numpy()
-    return np.array([red[e][np.asarray(eye.retina.eccentricity_deg) < radius_deg].sum()
-                     for e, eye in enumerate(eyes)], dtype=float)
+    return np.array([red[e][fovea[e]].sum() for e in range(len(fovea))], dtype=float)
 
 
 def yoke(eyes, delta: np.ndarray, origins: np.ndarray, directions: np.ndarray, depth: float,
