@@ -83,7 +83,7 @@ def test_quantized_stack_matches_each_network_on_its_own_input(features, hidden)
     models = _scaled_models(features, hidden, outs)
     q = QuantizedVisionStack(models, inputs)
     assert q.q0.dtype == torch.int8 and q.q0.shape[1] % 16 == 0          # the int8 kernel's blocks
-    x = torch.rand(2, 256, features)
+    x = torch.rand(2, 256, features, generator=torch.Generator().manual_seed(1))   # not the global RNG
     got = q(x)
     for m, i, g in zip(models, inputs, got):
         with torch.no_grad():
@@ -143,7 +143,7 @@ def test_stacks_apply_each_models_front_and_knee():
                         torch.full((60,), 0.2), torch.randn(out, generator=g), torch.ones(out),
                         front="red_on", knee=knee).eval()
               for i, (out, knee) in enumerate(((2, 2.0), (3, 0.0)))]
-    x = torch.rand(2, 64, 180)
+    x = torch.rand(2, 64, 180, generator=g)
     with torch.no_grad():
         exact = [m(x[i]) for i, m in enumerate(models)]
         plain = VisionStack(models)(x)
