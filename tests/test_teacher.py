@@ -132,6 +132,33 @@ def test_minimum_jerk_path():
     np.testing.assert_allclose(path.at(0.7)[0], [1, 2, 0])
 
 
+
+def test_minimum_jerk_path_from_motion_is_continuous_and_least_jerk():
+    """A re-plan from a path's own state mid-reach: position, velocity and acceleration carry
+    over, it ends at rest on the new goal, and among quintics with those ends it has the least
+    jerk (Hoff & Arbib 1993), checked against a finite-difference integral of jerk²."""
+    first = MinimumJerk([0, 0, 0], [1, 2, 0], 0.5)
+    p0, v0, a0 = first.at(0.2)
+    second = MinimumJerk(p0, [0.5, 1, 1], 0.3, velocity=v0, acceleration=a0)
+    for got, want in zip(second.at(0.0), (p0, v0, a0)):
+        np.testing.assert_allclose(got, want, atol=1e-12)
+    p, v, a = second.at(0.3 - 1e-9)
+    np.testing.assert_allclose(p, [0.5, 1, 1], atol=1e-7)
+    np.testing.assert_allclose(v, 0, atol=1e-5)
+    np.testing.assert_allclose(a, 0, atol=1e-3)
+    np.testing.assert_allclose(second.at(1.0)[0], [0.5, 1, 1])
+
+    t = np.linspace(0, 0.3, 3001)
+    acc = np.array([second.at(x)[2][2] for x in t])
+
+    def jerk2(acceleration):
+        return float(np.sum(np.gradient(acceleration, t) ** 2) * (t[1] - t[0]))
+    # a perturbation that keeps all six boundary conditions: s³(1 - s)³ and its derivatives vanish at both ends
+    s = t / 0.3
+    bump = (s ** 3 * (1 - s) ** 3)
+    bump_acc = np.gradient(np.gradient(bump, t), t)
+    assert jerk2(acc) < min(jerk2(acc + 0.5 * bump_acc), jerk2(acc - 0.5 * bump_acc))
+
 def test_look_rotation():
     R = look_rotation([0, 1, 0])
     np.testing.assert_allclose(R @ [1, 0, 0], [0, 1, 0], atol=1e-12)

@@ -22,7 +22,12 @@ below the balls). The cannon fires shot ``k``
    :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen
    on the first frames' guess of a far ball's depth is often the wrong one, and the choice is
    kept; the limb's end effector follows a minimum-jerk path there, timed to arrive with the
-   ball, which is re-planned when the aim point moves by more than :data:`REPLAN_M`.
+   ball, which is re-planned when the aim point moves by more than :data:`REPLAN_M`, from the
+   path's own position, velocity and acceleration (a re-plan from rest would stop the hand at
+   every new estimate). In the last :data:`FREEZE_S` before the arrival the interception
+   *time* is kept and the *point* follows the tracker's prediction for that time: the nearer
+   the ball, the sharper the prediction (a centimetre at 1 m, tens of centimetres at 2 m), and
+   this late correction is what brings the aim point's median error from 4 cm to 1 cm.
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
@@ -51,7 +56,7 @@ activation of every muscle).
 from __future__ import annotations
 
 import time as _time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import mujoco
 import numpy as np
@@ -74,11 +79,13 @@ READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.
 STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "motor")
 #: Aim-point change (m) that re-plans the limb's path.
 REPLAN_M = 0.02
-#: The limb's path ends this long before the ball's predicted arrival, so it waits for the ball
-#: (a path timed to the instant is late by the muscles' lag).
-ARRIVE_EARLY_S = 0.1
-#: The aim point is frozen this long before the ball's predicted arrival: the prediction beyond
-#: ``MIN_LEAD_S`` would otherwise move the aim behind the ball as it arrives.
+#: The limb's path ends this long before the ball's predicted arrival. Zero: a path timed to
+#: the arrival is the slowest, and the teacher follows it closest (30 shots with the networks:
+#: 22 intercepted, against 21, 21 and 18 for paths ending 0.03, 0.05 and 0.1 s early).
+ARRIVE_EARLY_S = 0.0
+#: The interception time is frozen this long before the ball's predicted arrival (the point at
+#: that time still follows the prediction): :func:`~biolab.cannon.intercept.plan` looks no
+#: nearer than ``MIN_LEAD_S`` ahead, so it would move the aim behind the ball as it arrives.
 FREEZE_S = 0.15
 #: The limb is chosen once the tracker's predicted interception point is this certain (standard
 #: error, m) ...
@@ -335,8 +342,11 @@ class CannonLoop:
         if f.head is not None:
             f.head_gaze = self._head_gaze(directions)
         frozen = f.aim is not None and f.aim.time - t < FREEZE_S
-        if f.tracker.ready and not self.passive and not frozen:
-            p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
+        if f.tracker.ready and not self.passive:
+            if frozen:     # the time is kept, the point follows the prediction (sharpest now)
+                p = replace(f.aim, point=f.tracker.predict([f.aim.time])[0])
+            else:
+                p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
             if p is not None and f.limb is None:
                 spread = f.tracker.spread(p.time)
                 if spread > (COMMIT_LATE_SPREAD_M if p.time - t < COMMIT_LATEST_S else COMMIT_SPREAD_M):
@@ -345,13 +355,14 @@ class CannonLoop:
                 if f.limb is None:
                     f.limb, f.plan_time = p.complex, t
                     f.desired = self.hold[f.limb]
-                    start = d.site_xpos[body.group(f.limb).end_effector_site].copy()
+                    start = d.site_xpos[body.group(f.limb).end_effector_site].copy(), None, None
                 elif np.linalg.norm(p.point - f.path.goal) > REPLAN_M:
-                    start = f.path.at(t - f.path_t0)[0]
+                    start = f.path.at(t - f.path_t0)     # on from where the path is, as fast
                 else:
                     start = None
                 if start is not None:
-                    f.path = MinimumJerk(start, p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1))
+                    f.path = MinimumJerk(start[0], p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1),
+                                         velocity=start[1], acceleration=start[2])
                     f.path_t0 = t
                 f.aim = p
         f.frames.append(self._log(f, t, eyes, networks, hit is not None))

@@ -246,7 +246,7 @@ class BallTracker:
     per eye is ~0.8 m at 2 m), so the flight is fitted to the *angles*, where the networks' errors
     are: the parabola ``p0 + v0 (t − t0) + ½ g (t − t0)²`` (gravity known) whose direction from
     each eye deviates least from that eye's line of sight, over all frames so far (a 6-parameter
-    nonlinear least squares, robust: a soft-L1 loss of scale :data:`ANGLE_SCALE_DEG`, so a frame
+    nonlinear least squares, robust: a Cauchy loss of scale :data:`ANGLE_SCALE_DEG`, so a frame
     where a network lost the ball counts little). Known gravity makes the flight's size
     observable from its curvature, and many frames of two eyes constrain the depth far better
     than any single triangulation. The weighted linear fit of the triangulated points (weights

@@ -72,27 +72,43 @@ class Command:
 class MinimumJerk:
     """The minimum-jerk path from ``start`` to ``goal`` in ``duration`` seconds (Flash & Hogan 1985).
 
-    ``x(t) = x0 + (x1 - x0)(10 s³ - 15 s⁴ + 6 s⁵)``, ``s = t / duration`` clipped to [0, 1]: the
-    smooth, bell-shaped-velocity reach of human arm movements, and a reference the teacher can
-    follow without demanding accelerations the muscles cannot produce.
+    From rest, ``x(t) = x0 + (x1 - x0)(10 s³ - 15 s⁴ + 6 s⁵)``, ``s = t / duration`` clipped to
+    [0, 1]: the smooth, bell-shaped-velocity reach of human arm movements, and a reference the
+    teacher can follow without demanding accelerations the muscles cannot produce.
+
+    A path may also start in motion (``velocity``, ``acceleration``): the quintic of least jerk
+    from that state to rest at the goal, the model of a reach whose target jumps mid-flight
+    (Hoff & Arbib 1993). Re-planning from a path's own state at the moment of the jump keeps
+    position, velocity and acceleration continuous; re-planning from rest would stop the hand
+    at every new estimate of a moving target.
     """
 
-    def __init__(self, start, goal, duration: float):
+    def __init__(self, start, goal, duration: float, velocity=None, acceleration=None):
         self.start = np.asarray(start, dtype=float)
         self.goal = np.asarray(goal, dtype=float)
         if not duration > 0:
             raise BiolabError(f"duration={duration} must be positive seconds")
-        self.duration = float(duration)
+        self.duration = T = float(duration)
+        v0 = np.zeros_like(self.start) if velocity is None else np.asarray(velocity, dtype=float)
+        a0 = np.zeros_like(self.start) if acceleration is None else np.asarray(acceleration, dtype=float)
+        d = self.goal - self.start
+        # x(t) = Σ c_k t^k with x, ẋ, ẍ given at 0 and (goal, 0, 0) at T
+        self._coef = np.stack([self.start, v0, a0 / 2,
+                               (20 * d - 12 * v0 * T - 3 * a0 * T ** 2) / (2 * T ** 3),
+                               (-30 * d + 16 * v0 * T + 3 * a0 * T ** 2) / (2 * T ** 4),
+                               (12 * d - 6 * v0 * T - a0 * T ** 2) / (2 * T ** 5)])
 
     def at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Position, velocity and acceleration of the path at time ``t`` (s) after its start."""
-        T = self.duration
-        s = min(max(t / T, 0.0), 1.0)
-        d = self.goal - self.start
-        p = s ** 3 * (10 - 15 * s + 6 * s ** 2)
-        v = 30 * s ** 2 * (1 - s) ** 2 / T
-        a = 60 * s * (1 - s) * (1 - 2 * s) / T ** 2
-        return self.start + p * d, v * d, a * d
+        """Position, velocity and acceleration of the path at time ``t`` (s) after its start
+        (its start state before 0, the goal at rest after ``duration``)."""
+        if t >= self.duration:
+            return self.goal.copy(), np.zeros_like(self.goal), np.zeros_like(self.goal)
+        t = max(float(t), 0.0)
+        c = self._coef
+        p = c[0] + t * (c[1] + t * (c[2] + t * (c[3] + t * (c[4] + t * c[5]))))
+        v = c[1] + t * (2 * c[2] + t * (3 * c[3] + t * (4 * c[4] + t * 5 * c[5])))
+        a = 2 * c[2] + t * (6 * c[3] + t * (12 * c[4] + t * 20 * c[5]))
+        return p, v, a
 
 
 def look_rotation(direction, forward_local=(1.0, 0.0, 0.0), up_local=(0.0, 0.0, 1.0),
