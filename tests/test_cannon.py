@@ -175,8 +175,9 @@ def test_lead_carries_the_gaze_along_the_predicted_flight():
         assert np.allclose(moved.angles_to(flight(0.32)), (moved.theta, moved.phi), atol=1e-6)
 
 
-def test_plan_takes_the_best_reached_point_earliest():
+def test_plan_takes_the_reached_point_that_needs_the_least_speed():
     from biolab.cannon import Workspace, plan
+    from biolab.cannon.intercept import GAP_SLACK_M
 
     class Straight:   # a flight along -y → +y at 1 m/s, height 1 m
         def predict(self, times):
@@ -185,13 +186,17 @@ def test_plan_takes_the_best_reached_point_earliest():
 
     spaces = {"left_arm": Workspace(np.array([[0.0, -0.5, 1.0], [0.0, -0.2, 1.0]])),
               "right_leg": Workspace(np.array([[0.0, -0.8, 0.5]]))}
-    p = plan(Straight(), 0.0, spaces, eyes_y=0.1)
+    # the flight passes both reached points (gap 0); the hand waits at the later one, or the earlier
+    for hand, y, t in (([0.0, -0.2, 1.0], -0.2, 0.8), ([0.0, -0.5, 1.0], -0.5, 0.5)):
+        p = plan(Straight(), 0.0, spaces, eyes_y=0.1, effectors={"left_arm": hand, "right_leg": [0.0, -0.8, 0.5]})
+        assert p.complex == "left_arm"
+        assert p.point[1] == pytest.approx(y, abs=0.011) and p.time == pytest.approx(t, abs=0.011)
+    # the leg's foot sits right under the flight's start, but its reach gap (0.5 m) is not a candidate's
+    p = plan(Straight(), 0.0, spaces, eyes_y=0.1, effectors={"left_arm": [0.5, 0.5, 0.0], "right_leg": [0.0, -0.8, 0.9]})
     assert p.complex == "left_arm"
-    assert p.point[1] == pytest.approx(-0.5, abs=0.011)        # the earlier of the two reached points
-    assert p.time == pytest.approx(0.5, abs=0.011)
-    kept = plan(Straight(), 0.0, spaces, eyes_y=0.1, keep="right_leg")
-    assert kept.complex == "right_leg" and kept.distance == pytest.approx(0.5, abs=0.01)
-    assert plan(Straight(), 2.0, spaces, eyes_y=0.1) is None      # the ball has passed the eyes
+    kept = plan(Straight(), 0.0, spaces, eyes_y=0.1, effectors={"right_leg": [0.0, -0.8, 0.5]}, keep="right_leg")
+    assert kept.complex == "right_leg" and 0.5 - 0.01 <= kept.distance <= 0.5 + GAP_SLACK_M
+    assert plan(Straight(), 2.0, spaces, eyes_y=0.1, effectors={}) is None      # the ball has passed the eyes
 
 
 def test_shots_are_reproducible_and_fly_through_their_point(body):

@@ -7,10 +7,15 @@ point's *reach gap* for a complex is its distance to the nearest of those positi
 tracker's predicted flight, from :data:`MIN_LEAD_S` ahead (a reach needs time) until it has
 passed the eyes' plane:
 
-1. the complex and the predicted point with the smallest reach gap win (the point of the flight
-   the limb reaches most surely; among gaps within :data:`GAP_TIE_M` of the smallest, the
-   earliest point, so the ball is met before it nears the body);
-2. the complex aims its end effector at that point, timed to be there when the ball is.
+1. the points each complex reaches about as surely as the best (reach gap within
+   :data:`GAP_SLACK_M` of the smallest of all) are candidates;
+2. among them, the complex and point that ask the least mean speed of the end effector win:
+   distance from where the effector is now to the point, over the time until the ball gets
+   there. The earliest point gives the reach the least time; a limb chosen 0.4 s before the
+   arrival (when the tracker is sure) that goes for it is still moving, off its goal, when the
+   ball comes (30 shots with the networks: 22 intercepted with "the earliest of the best",
+   26 with the least speed);
+3. the complex aims its end effector at that point, timed to be there when the ball is.
 
 The rule runs every vision frame; the choice of complex is kept once made (a limb that has set
 off does not hand over), while its aim point follows the improving prediction.
@@ -26,8 +31,8 @@ from ..control.evaluate import SPANS
 
 #: Random postures per complex whose end-effector positions make its workspace.
 WORKSPACE_DRAWS = 48
-#: Reach gaps (m) this close to the smallest count as equally good (the earliest wins).
-GAP_TIE_M = 0.02
+#: Reach gaps (m) this close to the smallest count as equally good (the least speed wins).
+GAP_SLACK_M = 0.05
 #: Shortest time ahead (s) for an interception point.
 MIN_LEAD_S = 0.15
 #: Prediction horizon (s) and its step.
@@ -79,7 +84,8 @@ def workspaces(body, seed: int = 0) -> dict[str, Workspace]:
     return centres
 
 
-def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, keep: str | None = None) -> Plan | None:
+def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, effectors: dict[str, np.ndarray],
+         keep: str | None = None) -> Plan | None:
     """The interception for the tracker's predicted flight (module docstring).
 
     Parameters
@@ -92,6 +98,8 @@ def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, keep:
         :func:`workspaces`.
     eyes_y:
         World y of the eyes: the human faces -y; the flight is considered until it passes this plane.
+    effectors:
+        Each complex's end-effector position now (world, m); the complexes of ``spaces`` at least.
     keep:
         The complex already chosen (only its aim point is updated), or None.
 
@@ -109,7 +117,7 @@ def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, keep:
     times, path = times[:end], path[:end]
     names = [keep] if keep else list(spaces)
     gaps = np.stack([spaces[name].gap(path) for name in names])          # (complexes, points)
-    good = gaps <= gaps.min() + GAP_TIE_M
-    i = int(np.argmax(good.any(axis=0)))                                 # the earliest good point
-    c = int(np.argmin(np.where(good[:, i], gaps[:, i], np.inf)))
+    speed = np.stack([np.linalg.norm(path - np.asarray(effectors[name], float), axis=1) for name in names])
+    speed = np.where(gaps <= gaps.min() + GAP_SLACK_M, speed / (times - now), np.inf)
+    c, i = np.unravel_index(int(np.argmin(speed)), speed.shape)
     return Plan(names[c], path[i].copy(), float(times[i]), float(gaps[c, i]))

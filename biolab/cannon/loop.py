@@ -346,7 +346,8 @@ class CannonLoop:
             if frozen:     # the time is kept, the point follows the prediction (sharpest now)
                 p = replace(f.aim, point=f.tracker.predict([f.aim.time])[0])
             else:
-                p = plan(f.tracker, t, self.workspaces, f.eyes_y, keep=f.limb)
+                effectors = {name: d.site_xpos[body.group(name).end_effector_site] for name in self.workspaces}
+                p = plan(f.tracker, t, self.workspaces, f.eyes_y, effectors, keep=f.limb)
             if p is not None and f.limb is None:
                 spread = f.tracker.spread(p.time)
                 if spread > (COMMIT_LATE_SPREAD_M if p.time - t < COMMIT_LATEST_S else COMMIT_SPREAD_M):
