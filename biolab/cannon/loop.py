@@ -15,7 +15,8 @@ below the balls). The cannon fires shot ``k``
 2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
 3. the two lines of sight through the networks' ball directions go to the ballistic tracker,
    which refits the flight to all frames' lines of sight (:mod:`biolab.cannon.perception`);
-   an eye whose fovea lost the ball is yoked to the other; once the flight is sure, each eye's
+   when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
+   other, at the last triangulated depth (or :data:`YOKE_DEPTH_M` before any); once the flight is sure, each eye's
    rotation also leads the ball to where it will be at the next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
@@ -98,6 +99,10 @@ COMMIT_LATE_SPREAD_M = 0.25
 #: The eyes lead the ball along the tracker's prediction once it is this certain (standard
 #: error, m, of the position one frame ahead).
 PURSUIT_SPREAD_M = 0.05
+#: The depth (m) at which a lost eye is yoked onto the other's line of sight before any frame
+#: has triangulated: about the cannon's distance, where every ball starts (the eyes have seen
+#: the cannon; 0.5 m off at 2.5 m is a vergence error of 0.3°, within the fovea).
+YOKE_DEPTH_M = 2.5
 #: Foveation error (deg) below which an eye counts as on the ball.
 FOVEATED_DEG = 5.0
 #: Eye rotation (deg) that marks a saccade's onset (saccade latency).
@@ -334,8 +339,9 @@ class CannonLoop:
         networks = delta                  # what the networks said, for the frame log
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
-        elif f.depth is not None:
-            delta = yoke(eyes, delta, origins, directions, f.depth, foveal_red(onv, self.fovea))
+        else:
+            depth = YOKE_DEPTH_M if f.depth is None else f.depth
+            delta = yoke(eyes, delta, origins, directions, depth, foveal_red(onv, self.fovea))
         if f.tracker.ready and f.tracker.spread(t + 1.0 / self.vision_hz) < PURSUIT_SPREAD_M:
             delta = delta + lead(eyes, f.tracker, t, 1.0 / self.vision_hz)
         Foveation.command_eyes(body, delta)
