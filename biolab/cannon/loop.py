@@ -16,7 +16,9 @@ below the balls). The cannon fires shot ``k``
 3. the two lines of sight through the networks' ball directions go to the ballistic tracker,
    which refits the flight to all frames' lines of sight (:mod:`biolab.cannon.perception`);
    when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
-   other, at the last triangulated depth (or :data:`YOKE_DEPTH_M` before any); once the flight is sure, each eye's
+   other, at the ball's distance the tracker predicts for now once it is ready (before, the
+   last triangulated depth, or :data:`YOKE_DEPTH_M` before any: a lost eye's line of sight
+   often crosses the other's a few centimetres before the face, a depth that kept it lost); once the flight is sure, each eye's
    rotation also leads the ball to where it will be at the next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
@@ -341,6 +343,8 @@ class CannonLoop:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
         else:
             depth = YOKE_DEPTH_M if f.depth is None else f.depth
+            if f.tracker.ready:
+                depth = float(np.linalg.norm(f.tracker.predict([t])[0] - origins.mean(axis=0)))
             delta = yoke(eyes, delta, origins, directions, depth, foveal_red(onv, self.fovea))
         if f.tracker.ready and f.tracker.spread(t + 1.0 / self.vision_hz) < PURSUIT_SPREAD_M:
             delta = delta + lead(eyes, f.tracker, t, 1.0 / self.vision_hz)
