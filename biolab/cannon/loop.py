@@ -18,8 +18,9 @@ below the balls). The cannon fires shot ``k``
    when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
    other, at the ball's distance the tracker predicts for now once it is ready (before, the
    last triangulated depth, or :data:`YOKE_DEPTH_M` before any: a lost eye's line of sight
-   often crosses the other's a few centimetres before the face, a depth that kept it lost); once the flight is sure, each eye's
-   rotation also leads the ball to where it will be at the next frame (pursuit);
+   often crosses the other's a few centimetres before the face, a depth that kept it lost);
+   once the flight is sure, each eye's rotation also leads the ball to where it will be at the
+   next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
    :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen
@@ -342,9 +343,10 @@ class CannonLoop:
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
         else:
-            depth = YOKE_DEPTH_M if f.depth is None else f.depth
             if f.tracker.ready:
                 depth = float(np.linalg.norm(f.tracker.predict([t])[0] - origins.mean(axis=0)))
+            else:
+                depth = YOKE_DEPTH_M if f.depth is None else f.depth
             delta = yoke(eyes, delta, origins, directions, depth, foveal_red(onv, self.fovea))
         if f.tracker.ready and f.tracker.spread(t + 1.0 / self.vision_hz) < PURSUIT_SPREAD_M:
             delta = delta + lead(eyes, f.tracker, t, 1.0 / self.vision_hz)
@@ -354,7 +356,8 @@ class CannonLoop:
         frozen = f.aim is not None and f.aim.time - t < FREEZE_S
         if f.tracker.ready and not self.passive:
             if frozen:     # the time is kept, the point follows the prediction (sharpest now)
-                p = replace(f.aim, point=f.tracker.predict([f.aim.time])[0])
+                point = f.tracker.predict([f.aim.time])[0]
+                p = replace(f.aim, point=point, distance=float(self.workspaces[f.limb].gap(point[None])[0]))
             else:
                 effectors = {name: d.site_xpos[body.group(name).end_effector_site] for name in self.workspaces}
                 p = plan(f.tracker, t, self.workspaces, f.eyes_y, effectors, keep=f.limb)
