@@ -120,6 +120,72 @@ def test_tracker_fits_the_flight_to_the_lines_of_sight():
     assert np.median(lost) < 0.05 and max(lost) < 0.2, lost
 
 
+def test_tracker_uses_the_familiar_size_distances():
+    """Far away the lines of sight fix the flight's depth poorly; each eye's distance to within
+    3% (the familiar-size cue's per-frame error) predicts the arrival 0.4 s ahead about 5x better
+    (6 noise draws: median 7 cm against 35 cm)."""
+    from biolab.cannon import BallTracker
+
+    g = np.array([0, 0, -9.81])
+    p0, v0 = np.array([0.0, 2.5, 1.3]), np.array([0.1, -3.0, 1.5])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
+    plain, sized = [], []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        a, b = BallTracker(g), BallTracker(g)
+        for t in np.arange(0, 0.3, 0.02):           # the first 0.3 s, 2.5 m to 1.6 m away
+            o, u = _sight(flight(t), eyes, 0.5, rng)
+            d = np.linalg.norm(flight(t) - eyes, axis=1) * (1 + 0.03 * rng.normal(size=2))
+            a.add(t, o, u)
+            b.add(t, o, u, np.where(rng.random(2) < 0.2, np.nan, d))   # some frames without
+        plain.append(np.linalg.norm(a.predict([0.7])[0] - flight(0.7)))
+        sized.append(np.linalg.norm(b.predict([0.7])[0] - flight(0.7)))
+    assert np.median(sized) < 0.3 * np.median(plain) and np.median(sized) < 0.1, (sized, plain)
+    with pytest.raises(BiolabError, match="distances"):
+        BallTracker(g).add(0.0, eyes, eyes, [1.0, -1.0])
+
+
+def test_familiar_size_measures_the_distance_of_a_rendered_ball(body):
+    """Calibrated on views of the ball at known places, the cue gives the distance of balls at
+    other places from their images alone, against the exact distance."""
+    from biolab.bridge import BodyScene
+    from biolab.cannon import FamiliarSize, sight_lines
+    from biolab.cannon.familiar_size import calibration_points, distance_for, photoreceptor_solid_angles
+    from biolab.control.head import upright_forward
+    from biolab.reaching import show_target
+
+    # closed forms first: a ball of radius r at d covers 2π(1 − cos asin(r/d))
+    d = np.array([0.3, 1.0, 2.5])
+    assert np.allclose(distance_for(2 * np.pi * (1 - np.cos(np.arcsin(0.04 / d))), 0.04), d)
+    eyes = body.eyes()
+    cells = photoreceptor_solid_angles(eyes[0].retina)
+    ecc = np.asarray(eyes[0].retina.eccentricity_deg)
+    cap = 2 * np.pi * (1 - np.cos(np.radians(10.0)))     # the cells within 10° tile that cap
+    assert cells[ecc < 10].sum() == pytest.approx(cap, rel=0.05) and (cells > 0).all()
+
+    scene = BodyScene(body.model, body.data, body.geom_parts)
+    cue = FamiliarSize.calibrated(body, scene, eyes)
+    a, b = cue.lit_share
+    assert 0 < a < 1 and 0 < b < 1 and "lit share" in repr(cue)
+    center = sight_lines(eyes, np.zeros((2, 2)))[0].mean(axis=0)
+    errors = []
+    for k, point in enumerate(calibration_points(body, center, upright_forward(body), n=12, seed=7)):
+        show_target(body, point)
+        looking = [e.looking_at(point) for e in eyes]
+        scene.sync()
+        onv = scene.renderer(looking, 1).render(seed=100 + k).onv
+        origins, directions = sight_lines(looking, np.zeros((2, 2)))
+        got = cue(onv, directions, np.zeros((2, 2)))
+        errors.extend(got / np.linalg.norm(point - origins, axis=1) - 1)
+    errors = np.abs(np.asarray(errors))
+    assert np.isfinite(errors).mean() > 0.8, errors
+    assert np.nanmedian(errors) < 0.06 and np.nanpercentile(errors, 80) < 0.15, errors
+    # an eye that is off the ball gives no distance
+    assert np.isnan(cue(onv, directions, np.array([[10.0, 0.0], [0.0, 0.0]]))[0])
+    body.reset()
+
+
 def _eyes_at(target, miss_left_deg=0.0):
     from dataclasses import replace
 

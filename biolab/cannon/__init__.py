@@ -8,6 +8,7 @@
 >>> run_cannon(loop, 100, "out/cannon")  # CannonReport; files, resume, video (biolab.cannon.run)
 """
 
+from .familiar_size import FamiliarSize
 from .intercept import Plan, Workspace, plan, workspaces
 from .loop import DEFAULTS, CannonLoop, FrameLog, ShotResult, check_models
 from .models import default_models
@@ -15,7 +16,7 @@ from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, fov
 from .run import CannonReport, load_report, run_cannon
 from .shots import AIM_SHARES, FLIGHT_TIME_S, Shot, draw_shot
 
-__all__ = ["AIM_SHARES", "BallTracker", "CannonLoop", "CannonReport", "DEFAULTS", "FLIGHT_TIME_S", "Foveation",
+__all__ = ["AIM_SHARES", "BallTracker", "CannonLoop", "CannonReport", "DEFAULTS", "FLIGHT_TIME_S", "FamiliarSize", "Foveation",
            "FrameLog", "OracleFoveation", "Plan", "Shot", "ShotResult", "Workspace", "check_models", "default_models",
            "draw_shot", "fovea_mask", "foveal_red", "lead", "load_report", "plan", "run_cannon", "sight_lines", "triangulate", "workspaces",
            "yoke"]

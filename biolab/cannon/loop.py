@@ -13,8 +13,9 @@ below the balls). The cannon fires shot ``k``
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
 2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
-3. the two lines of sight through the networks' ball directions go to the ballistic tracker,
-   which refits the flight to all frames' lines of sight (:mod:`biolab.cannon.perception`);
+3. the two lines of sight through the networks' ball directions, and each eye's distance to
+   the ball from the size of its image (:mod:`biolab.cannon.familiar_size`), go to the ballistic
+   tracker, which refits the flight to all frames (:mod:`biolab.cannon.perception`);
    when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
    other, at the ball's distance the tracker predicts for now once it is ready (before, the
    last triangulated depth, or :data:`YOKE_DEPTH_M` before any: a lost eye's line of sight
@@ -67,13 +68,14 @@ import numpy as np
 
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
+from .familiar_size import FamiliarSize
 from .intercept import plan, workspaces
 from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, foveal_red, lead, sight_lines, yoke
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place.
 DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
-                head_every=5)
+                head_every=5, familiar_size=True)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
              "shoulder_elv_r": 35.0, "elv_angle_r": 60.0, "elbow_flexion_r": 95.0}
@@ -192,6 +194,10 @@ class CannonLoop:
         Physics steps per solve of the neck's controller (:class:`biolab.control.HeadController`,
         which turns the head towards the mean of both eyes' ball directions); 0: the neck holds
         its tone and the head does not turn.
+    familiar_size:
+        Give the tracker each eye's distance to the ball from the size of its image
+        (:mod:`biolab.cannon.familiar_size`, calibrated at construction, about 1 s); the
+        networks' eyes only (perfect eyes have exact lines of sight).
     passive:
         Move no limb (the baseline; module docstring).
     body:
@@ -202,7 +208,7 @@ class CannonLoop:
                  spp: int = DEFAULTS["spp"], int8: bool = DEFAULTS["int8"],
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
-                 passive: bool = False, body=None):
+                 familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import Teacher
@@ -244,6 +250,12 @@ class CannonLoop:
         self._forward = upright_forward(body)
         self.parts = np.asarray(body.geom_parts, dtype=object)
         self.muscles = body.muscles
+        # perfect eyes have exact lines of sight: a depth cue would only add its noise
+        self.size = None
+        if familiar_size and left is not None:
+            self.ready()
+            self.size = FamiliarSize.calibrated(body, self.scene, body.eyes(**self.eye_params), self.spp,
+                                                self._forward)
         self.recorder = None        # a callable(loop, shot, time) per vision frame (the video)
 
     @property
@@ -252,7 +264,8 @@ class CannonLoop:
         return {"seed": self.seed, "vision_hz": self.vision_hz, "spp": self.spp, "int8": self.foveation.int8,
                 "eyes": type(self.foveation).__name__,
                 "flight_time_s": list(self.flight_time_s), "after_s": self.after_s,
-                "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive}
+                "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive,
+                "familiar_size": self.size is not None}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -338,7 +351,8 @@ class CannonLoop:
         f.stages["render"] += toc - tac
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
-        hit = f.tracker.add(t, origins, directions)
+        distances = None if self.size is None else self.size(onv, directions, delta)
+        hit = f.tracker.add(t, origins, directions, distances)
         networks = delta                  # what the networks said, for the frame log
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))

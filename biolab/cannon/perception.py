@@ -15,8 +15,9 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
   closest approach. Vergence is the only depth cue, so depth errors grow as distance² over the
   63 mm baseline (1° at 2 m is about 1 m of depth, at 0.5 m about 7 cm).
 * **Where it will be** (:class:`BallTracker`): the drag-free parabola (gravity known) whose
-  directions from both eyes best match all frames' lines of sight, a robust least squares in
-  angle started from the triangulated points.
+  directions from both eyes best match all frames' lines of sight, and whose distances match the
+  familiar-size cue's (:mod:`biolab.cannon.familiar_size`: the ball's known size against the solid
+  angle of its image), a robust least squares started from the triangulated points.
 """
 
 from __future__ import annotations
@@ -33,6 +34,11 @@ DEPTH_RANGE_M = (0.1, 6.0)
 MIN_ESTIMATES = 4
 #: Scale of the tracker's robust loss (deg): angular errors well beyond it count little.
 ANGLE_SCALE_DEG = 1.0
+#: Relative error of a familiar-size distance (:mod:`biolab.cannon.familiar_size`) that the
+#: tracker weighs like an angular error of :data:`ANGLE_SCALE_DEG` (the cue's per-frame error is
+#: 2-4%; weighed at its own precision it pulls the flight by the few frames where an arm hides part
+#: of the ball; 6% and 20% gave slightly worse predictions on recorded shots, 3% worse still).
+SIZE_SCALE = 0.1
 #: Radius (deg) of the fovea whose red response tells whether an eye still has the ball.
 FOVEA_DEG = 3.0
 #: An eye whose foveal red is below this share of the other eye's has lost the ball (:func:`yoke`).
@@ -147,15 +153,19 @@ def fovea_mask(eyes, radius_deg: float = FOVEA_DEG) -> np.ndarray:
     return np.stack([np.asarray(eye.retina.eccentricity_deg) < radius_deg for eye in eyes])
 
 
-def foveal_red(onv: np.ndarray, fovea: np.ndarray) -> np.ndarray:
-    """Each eye's red-ON response (:class:`biolab.nets.fronts.RedOn`) summed over its fovea
-    (:func:`fovea_mask`): how much of the red ball the eye has on its fovea. (2,) from (2, F)
-    RGB ONVs."""
+def red_on(onv: np.ndarray) -> np.ndarray:
+    """(..., N) red-ON responses (:class:`biolab.nets.fronts.RedOn`) of (..., 3N) RGB ONVs."""
     import torch
 
     from ..nets.fronts import RedOn
 
-    red = RedOn()(torch.from_numpy(np.asarray(onv, dtype=np.float32))).numpy()
+    return RedOn()(torch.from_numpy(np.asarray(onv, dtype=np.float32))).numpy()
+
+
+def foveal_red(onv: np.ndarray, fovea: np.ndarray) -> np.ndarray:
+    """Each eye's red-ON response (:func:`red_on`) summed over its fovea (:func:`fovea_mask`): how
+    much of the red ball the eye has on its fovea. (2,) from (2, F) RGB ONVs."""
+    red = red_on(onv)
     return np.array([red[e][fovea[e]].sum() for e in range(len(fovea))], dtype=float)
 
 
@@ -249,8 +259,12 @@ class BallTracker:
     nonlinear least squares, robust: a Cauchy loss of scale :data:`ANGLE_SCALE_DEG`, so a frame
     where a network lost the ball counts little). Known gravity makes the flight's size
     observable from its curvature, and many frames of two eyes constrain the depth far better
-    than any single triangulation. The weighted linear fit of the triangulated points (weights
-    1/distance⁴) starts it; each later fit starts from the previous one.
+    than any single triangulation. Where a frame also gives an eye's distance to the ball (the
+    familiar-size cue), the log of the fitted distance over it is one more residual, an error of
+    :data:`SIZE_SCALE` weighing like one of :data:`ANGLE_SCALE_DEG`: on recorded shots this
+    halved the error of the predicted arrival 0.3-0.7 s ahead (README "The cannon"). The
+    weighted linear fit of the triangulated points (weights 1/distance⁴) starts it; each later
+    fit starts from the previous one.
 
     Parameters
     ----------
@@ -266,19 +280,26 @@ class BallTracker:
         self.sight_times: list[float] = []
         self.origins: list[np.ndarray] = []
         self.directions: list[np.ndarray] = []
+        self.distances: list[np.ndarray] = []
         self._fit = None
         self._start = None
         self._cov = None
 
-    def add(self, time: float, origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, float] | None:
-        """Both eyes' lines of sight at ``time``: world origins and unit directions (2, 3).
+    def add(self, time: float, origins: np.ndarray, directions: np.ndarray,
+            distances=None) -> tuple[np.ndarray, float] | None:
+        """Both eyes' lines of sight at ``time``: world origins and unit directions (2, 3), and
+        optionally each eye's distance to the ball (2,) m, NaN where an eye has none.
 
         Returns the frame's :func:`triangulate` result (None when the eyes disagree).
         """
         origins, directions = np.asarray(origins, float), np.asarray(directions, float)
+        distances = np.full(2, np.nan) if distances is None else np.asarray(distances, float)
+        if distances.shape != (2,) or np.any(distances <= 0):
+            raise BiolabError(f"ball tracker: distances must be two positive numbers (m) or NaN, got {distances}")
         self.sight_times.append(float(time))
         self.origins.append(origins)
         self.directions.append(directions)
+        self.distances.append(distances)
         hit = triangulate(origins, directions)
         if hit is not None:
             distance = max(float(np.linalg.norm(hit[0] - origins.mean(axis=0))), 0.2)
@@ -300,11 +321,17 @@ class BallTracker:
         coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
         return coef.ravel()
 
-    def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray) -> np.ndarray:
+    def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
+                   log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
         p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
         w = p[:, None, :] - o                                                          # (n, 2, 3)
+        r = np.linalg.norm(w, axis=-1)                                                 # (n, 2)
         # |u × w| / |w| is the sine of the angle between the line of sight and the ball
-        return (np.cross(u, w) / np.linalg.norm(w, axis=-1, keepdims=True)).ravel()
+        angle = (np.cross(u, w) / r[..., None]).ravel()
+        if not has_d.any():
+            return angle
+        size = (np.log(r[has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)
+        return np.concatenate([angle, size])
 
     def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(t0, p0, v0): position and velocity at the latest frame's time t0."""
@@ -321,7 +348,10 @@ class BallTracker:
                 dt = t0 - t_prev
                 x0 = np.concatenate([p + v * dt + 0.5 * self.gravity * dt * dt, v + self.gravity * dt])
             dt = np.array(self.sight_times) - t0
-            res = least_squares(self._residuals, x0, args=(dt, np.array(self.origins), np.array(self.directions)),
+            distances = np.array(self.distances)
+            has_d = np.isfinite(distances)
+            res = least_squares(self._residuals, x0, args=(dt, np.array(self.origins), np.array(self.directions),
+                                                          np.log(distances[has_d]), has_d),
                                 loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
             ok = np.all(np.isfinite(res.x))
             x = res.x if ok else x0
