@@ -48,6 +48,36 @@ def test_force_affine_matches_mujoco_forward(arm, data):
                                data.qfrc_actuator, atol=1e-9)
 
 
+def test_force_affine_equals_mujocos_muscle_curves(arm):
+    """The vectorised curves against MuJoCo's mju_muscleGain / mju_muscleBias, muscle by muscle,
+    over lengths and velocities that visit every piece of them (outside the range, the four
+    half-quadratics, shortening to the limit and lengthening past fvmax) and both force modes."""
+    acts = muscle_actuators(arm)
+    d = mujoco.MjData(arm)
+    mujoco.mj_forward(arm, d)
+    rng = np.random.default_rng(3)
+    gainprm, biasprm = arm.actuator_gainprm.copy(), arm.actuator_biasprm.copy()
+    try:
+        for trial in range(4):
+            if trial % 2:      # the automatic force: F0 = scale / acc0
+                arm.actuator_gainprm[acts, 2] = arm.actuator_biasprm[acts, 2] = -1
+            lr = arm.actuator_lengthrange[acts]
+            span = lr[:, 1] - lr[:, 0]
+            d.actuator_length[acts] = lr[:, 0] + span * rng.uniform(-0.6, 1.6, acts.size)
+            d.actuator_velocity[acts] = span * rng.uniform(-3, 3, acts.size)
+            gain, bias = force_affine(arm, d, acts)
+            want_gain = [mujoco.mju_muscleGain(d.actuator_length[i], d.actuator_velocity[i],
+                                               arm.actuator_lengthrange[i], arm.actuator_acc0[i],
+                                               arm.actuator_gainprm[i, :9]) for i in acts]
+            want_bias = [mujoco.mju_muscleBias(d.actuator_length[i], arm.actuator_lengthrange[i],
+                                               arm.actuator_acc0[i], arm.actuator_biasprm[i, :9]) for i in acts]
+            np.testing.assert_allclose(gain, want_gain, rtol=1e-13, atol=1e-12)
+            np.testing.assert_allclose(bias, want_bias, rtol=1e-13, atol=1e-12)
+            assert (gain == 0).any() and (gain < 0).any() and (bias == 0).any() and (bias < 0).any()
+    finally:
+        arm.actuator_gainprm[:], arm.actuator_biasprm[:] = gainprm, biasprm
+
+
 def test_activation_dynamics_inverted(arm, data):
     rng = np.random.default_rng(1)
     acts = muscle_actuators(arm)

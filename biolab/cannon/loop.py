@@ -65,6 +65,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import mujoco
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
@@ -238,7 +239,7 @@ class CannonLoop:
         for name in LIMBS:
             g = body.group(name)
             teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site,
-                              rest=self.ready_qpos[m.jnt_qposadr[g.joints]].copy())
+                              rest=self.ready_qpos[m.jnt_qposadr[g.joints]].copy(), warm_start=True)
             self.ready()
             mujoco.mj_forward(m, body.data)
             hold = teacher.command(body.data, body.data.site_xpos[g.end_effector_site].copy()).solution.activation
@@ -320,14 +321,18 @@ class CannonLoop:
             f.head = HeadController(body, every=self.head_every)
         horizon = shot.flight_time + self.after_s
         wall = _time.perf_counter()
-        while d.time - f.t_launch < horizon:
-            if f.steps % self.every == 0:
-                self._vision_frame(f)
-            self._physics_step(f)
-            part = self.touching(ball.geom)
-            if part is not None:
-                f.touched, f.touch_time = part, d.time - f.t_launch
-                break
+        # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's
+        # workers, spinning after each call, took the cores from Dr.Jit's render and torch:
+        # every stage ran faster, the loop 0.51x -> 0.73x real time (benchmarks/bench_cannon.py)
+        with threadpool_limits(1, user_api="blas"):
+            while d.time - f.t_launch < horizon:
+                if f.steps % self.every == 0:
+                    self._vision_frame(f)
+                self._physics_step(f)
+                part = self.touching(ball.geom)
+                if part is not None:
+                    f.touched, f.touch_time = part, d.time - f.t_launch
+                    break
         return self._result(f, _time.perf_counter() - wall)
 
     def _vision_frame(self, f: "_Flight") -> None:

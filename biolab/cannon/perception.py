@@ -326,8 +326,10 @@ class BallTracker:
         p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
         w = p[:, None, :] - o                                                          # (n, 2, 3)
         r = np.linalg.norm(w, axis=-1)                                                 # (n, 2)
-        # |u × w| / |w| is the sine of the angle between the line of sight and the ball
-        angle = (np.cross(u, w) / r[..., None]).ravel()
+        # |u × w| / |w| is the sine of the angle between the line of sight and the ball (the
+        # cross product written out: np.cross's axis handling was a third of the fit's time)
+        (u0, u1, u2), (w0, w1, w2) = np.moveaxis(u, -1, 0), np.moveaxis(w, -1, 0)
+        angle = (np.stack([u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0], axis=-1) / r[..., None]).ravel()
         if not has_d.any():
             return angle
         size = (np.log(r[has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)

@@ -40,7 +40,8 @@ HEAD_POSTURE_KP, HEAD_POSTURE_KD = HEAD_OMEGA ** 2, 2 * HEAD_OMEGA
 HEAD_FLOOR = 0.0
 FORWARD_LOCAL, UP_LOCAL = (0.0, 0.0, 1.0), (0.0, 1.0, 0.0)
 YAW_RANGE_DEG, PITCH_RANGE_DEG = 40.0, 20.0
-IK_ITERATIONS = 12
+#: Iterations of the neck posture's IK at most, and the step (rad) below which it has converged.
+IK_ITERATIONS, IK_TOL = 12, 1e-12
 #: Duration (s) of the minimum-jerk turn, and the jump of the gaze target (degrees) that starts
 #: a new turn from the head's current orientation (smaller changes move the current turn's goal).
 TURN_S = 0.35
@@ -95,7 +96,7 @@ def check_gaze(body, direction, forward=None) -> np.ndarray:
     return g
 
 
-def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
+def neck_posture(body, rotation: np.ndarray, scratch: mujoco.MjData | None = None) -> np.ndarray:
     """Neck joint angles (qpos, ``group('neck').joints`` order) that give the head ``rotation``.
 
     The rotation is shared among the 21 cervical DOFs as the passive joint springs share it: the
@@ -103,12 +104,13 @@ def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
     ``Δq = K⁻¹ Jᵀ (J K⁻¹ Jᵀ)⁻¹ e`` (``K`` the joint stiffnesses, ``J`` the head's angular
     Jacobian, ``e`` the rotation error) iterated from the upright posture. With the body's equal
     stiffnesses every level turns by about the same angle, and every muscle spanning several
-    levels helps all of them.
+    levels helps all of them. ``scratch``: an ``MjData`` of the body's model to work in (a
+    controller keeps one: making one for a whole body costs milliseconds); its state is overwritten.
     """
     m = body.model
     neck = body.group("neck")
     site = neck.end_effector_site
-    d = mujoco.MjData(m)
+    d = mujoco.MjData(m) if scratch is None else scratch
     d.qpos[:] = body.seated_qpos
     adr, dofs = m.jnt_qposadr[neck.joints], m.jnt_dofadr[neck.joints]
     lo, hi = m.jnt_range[neck.joints].T
@@ -121,8 +123,10 @@ def neck_posture(body, rotation: np.ndarray) -> np.ndarray:
         mujoco.mj_jacSite(m, d, None, jr, site)
         J = jr[:, dofs]
         JR = J * R
-        d.qpos[adr] += JR.T @ np.linalg.solve(JR @ J.T, err)
-        d.qpos[adr] = np.clip(d.qpos[adr], lo, hi)
+        before = d.qpos[adr].copy()
+        d.qpos[adr] = np.clip(before + JR.T @ np.linalg.solve(JR @ J.T, err), lo, hi)
+        if np.abs(d.qpos[adr] - before).max() < IK_TOL:     # converged (quadratically: 3-4 steps)
+            break
     return d.qpos[adr].copy()
 
 
@@ -185,10 +189,16 @@ class HeadController:
         self.start_time = 0.0
         self.every = check_range(owner, "every", every, 1, 50, integer=True)
         self.last, self._count = None, 0
+        self._scratch = mujoco.MjData(body.model)
+        self._asked = None          # the last gaze direction asked for, before its range check
 
     def aim(self, data: mujoco.MjData, gaze_direction=None) -> None:
         """Set the gaze direction (world, within the neck's range; None: upright, straight ahead)."""
+        if self.gaze is not None and (self._asked is None if gaze_direction is None
+                                      else self._asked is not None and np.array_equal(gaze_direction, self._asked)):
+            return      # asked again, every 2 ms step between two vision frames: nothing to do
         g = self.forward if gaze_direction is None else check_gaze(self.body, gaze_direction, self.forward)
+        self._asked = None if gaze_direction is None else np.array(gaze_direction, dtype=float)
         if self.gaze is not None and np.array_equal(g, self.gaze):
             return
         goal = look_rotation(g, forward_local=FORWARD_LOCAL, up_local=UP_LOCAL)
@@ -196,7 +206,7 @@ class HeadController:
             self.start = data.site_xmat[self.site].reshape(3, 3).copy()
             self.start_time = data.time
         self.gaze, self.goal = g, goal
-        self.teacher.rest = neck_posture(self.body, goal)
+        self.teacher.rest = neck_posture(self.body, goal, self._scratch)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The turn's orientation (3×3), angular velocity and acceleration (world) ``t`` s after its start."""

@@ -39,7 +39,7 @@ from scipy.optimize import lsq_linear
 EFFORT_WEIGHT = 1e-4
 #: Warm-started active-set iterations before falling back to BVLS from scratch, and the KKT
 #: tolerance (gradient of the scaled objective) at which an iteration stops.
-WARM_ITERATIONS = 24
+WARM_ITERATIONS = 100
 KKT_TOL = 1e-10
 
 
@@ -120,11 +120,14 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
     lo = np.concatenate([lower, np.full(c, -np.inf), np.zeros(J_limit.shape[0])])
     hi = np.concatenate([np.maximum(upper, lower), np.full(J.shape[0], np.inf)])
     x = None
-    if start is not None and start.bound is not None and start.bound.size == lo.size:
+    if start is not None and start.bound is not None and start.activation.size == m:
         # The previous active set on this step's bounds: a muscle that was ramping at its
-        # activation-dynamics limit most likely still is.
-        previous = np.concatenate([start.activation, start.constraint_force])
-        x = _warm_bvls(design, rhs, lo, hi, np.where(start.bound < 0, lo, np.where(start.bound > 0, hi, previous)))
+        # activation-dynamics limit most likely still is. When the constraint rows changed (a
+        # joint limit reached or left), the activations still start there, the forces at zero.
+        same = start.bound.size == lo.size
+        previous = np.concatenate([start.activation, start.constraint_force if same else np.zeros(lo.size - m)])
+        bound = start.bound if same else np.concatenate([start.bound[:m], np.zeros(lo.size - m, np.int8)])
+        x = _warm_bvls(design, rhs, lo, hi, np.where(bound < 0, lo, np.where(bound > 0, hi, previous)))
     if x is None:
         x = lsq_linear(design, rhs, bounds=(lo, hi), method="bvls", lsq_solver="exact").x
     if not np.isfinite(x).all():
@@ -138,23 +141,34 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
 
 
 def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
-               iterations: int = WARM_ITERATIONS) -> np.ndarray | None:
+               iterations: int | None = None) -> np.ndarray | None:
     """``argmin ‖D x − b‖`` within ``[lo, hi]`` by the active-set iteration from ``x0``.
 
     Each iteration solves the least-squares problem on the free variables and moves towards its
     solution as far as the bounds allow (fixing the variables that hit one, which lowers the
     objective monotonically), then frees the bound variable whose gradient points furthest into
     the box.
-    Returns None when the KKT conditions are not met after ``iterations`` (the caller falls back).
+    Returns None when the KKT conditions are not met after ``iterations`` (default
+    :data:`WARM_ITERATIONS`; the caller falls back).
     """
+    from scipy.linalg.lapack import dposv
+
     x = np.clip(x0, lo, hi)
     at_lo, at_hi = x <= lo, x >= hi
-    tol = KKT_TOL * max(1.0, float(np.abs(D.T @ b).max()))
-    for _ in range(iterations):
+    # The normal equations once: each subproblem is then a Cholesky solve of its free block,
+    # 5-10x cheaper than an SVD least squares of the tall D (the effort rows keep the activation
+    # block positive definite; a singular block, degenerate constraint rows, takes the SVD path).
+    G, h = D.T @ D, D.T @ b
+    tol = KKT_TOL * max(1.0, float(np.abs(h).max()))
+    for _ in range(WARM_ITERATIONS if iterations is None else iterations):
         free = ~(at_lo | at_hi)
         while free.any():
             fixed = ~free
-            z = np.linalg.lstsq(D[:, free], b - D[:, fixed] @ x[fixed], rcond=None)[0]
+            rows = G[free]
+            # LAPACK's Cholesky solve straight: SciPy's wrappers cost more than the 100×100 solve
+            _, z, info = dposv(rows[:, free], h[free] - rows[:, fixed] @ x[fixed], overwrite_a=True, overwrite_b=True)
+            if info:
+                z = np.linalg.lstsq(D[:, free], b - D[:, fixed] @ x[fixed], rcond=None)[0]
             xf, lf, hf = x[free], lo[free], hi[free]
             out = (z < lf) | (z > hf)
             if not out.any():
@@ -166,7 +180,7 @@ def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0:
             at_lo |= free & (x <= lo)
             at_hi |= free & (x >= hi)
             free = ~(at_lo | at_hi)
-        g = D.T @ (D @ x - b)
+        g = G @ x - h
         violation = np.where(at_lo, -g, 0.0) + np.where(at_hi, g, 0.0)
         worst = int(np.argmax(violation))
         if violation[worst] <= tol:
