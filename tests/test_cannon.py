@@ -168,6 +168,7 @@ def test_familiar_size_measures_the_distance_of_a_rendered_ball(body):
     cue = FamiliarSize.calibrated(body, scene, eyes)
     a, b = cue.lit_share
     assert 0 < a < 1 and 0 < b < 1 and "lit share" in repr(cue)
+    assert cue._repr_png_()[:8] == b"\x89PNG\r\n\x1a\n"            # displays its calibration
     center = sight_lines(eyes, np.zeros((2, 2)))[0].mean(axis=0)
     errors = []
     for k, point in enumerate(calibration_points(body, center, upright_forward(body), n=12, seed=7)):

@@ -107,6 +107,7 @@ class FamiliarSize:
         self.to_sun = None if sun is None else -np.asarray(sun, float) / np.linalg.norm(sun)
         self.lit_share = None          # (a, b) once calibrated
         self.peak = None
+        self.samples = None            # the calibration's (phase, lit share) per eye and view
 
     def lit(self, onv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per eye of (2, 3N) ONVs: the responding solid angle (sr), the window's peak response
@@ -153,6 +154,7 @@ class FamiliarSize:
                             f_scale=CALIBRATION_LOSS_SCALE)
         self.lit_share = (float(fit.x[0]), float(fit.x[1]) if self.to_sun is not None else 0.0)
         self.peak = float(np.median(peaks))
+        self.samples = (x, y)
         return self
 
     @classmethod
@@ -223,6 +225,34 @@ class FamiliarSize:
         ok = (np.hypot(*np.asarray(delta, float).T) < ON_BALL_DEG) & (peak >= MIN_PEAK_SHARE * self.peak) \
             & (count >= MIN_LIT)
         return np.where(ok, d, np.nan)
+
+    def plot(self, ax=None):
+        """The calibration: each view's lit share against the phase (1 + cos φ)/2, and the fit.
+        Returns the matplotlib axes (a new figure's when ``ax`` is None)."""
+        if self.samples is None:
+            raise BiolabError("familiar size: nothing to plot before calibrate()")
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(4.2, 3.0)).subplots()
+        x, y = self.samples
+        a, b = self.lit_share
+        ax.scatter(x, y, s=10, color="#c62828", label="calibration views (both eyes)")
+        grid = np.linspace(0, 1, 50)
+        ax.plot(grid, a + b * grid, color="0.2", label=f"{a:.3f} + {b:.3f} (1 + cos φ)/2")
+        ax.set_xlabel("phase (1 + cos φ)/2: share of the visible half in sunlight")
+        ax.set_ylabel("lit share of the ball's disc")
+        ax.set_xlim(0, 1)
+        ax.set_ylim(0, max(1.0, 1.2 * float(np.percentile(y, 95))))    # a coarse retina's few outliers off the top
+        ax.legend(fontsize=7, loc="upper left")
+        return ax
+
+    def _repr_png_(self) -> bytes | None:
+        if self.samples is None:
+            return None
+        from ..viz import figure_png
+
+        return figure_png(self.plot().figure)
 
     def __repr__(self) -> str:
         share = "uncalibrated" if self.lit_share is None else "lit share %.3f + %.3f (1 + cos φ)/2" % self.lit_share

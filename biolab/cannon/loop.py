@@ -38,8 +38,9 @@ Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
 ``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
 keep them are recomputed each step from the activation dynamics: holding the controls instead
-would drive the activations past the solution). The teacher's 4-14 ms per solve is what limits
-the loop's speed;
+would drive the activations past the solution). The neck's and the limb's static optimisations
+are the loop's largest cost (39% at the last benchmark), and the loop runs BLAS on one thread
+(see :meth:`CannonLoop.shoot`);
 the other limbs keep their holding activations; the neck holds its tone. The human never reads the ball's state: the
 ONVs are its only input.
 
