@@ -332,7 +332,9 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     assert again.results[1].row()["touched"] == first.results[1].row()["touched"]
     assert [f.delta_left for f in again.results[1].frames] == [f.delta_left for f in first.results[1].frames]
     assert len(load_report(out).results) == 3
-    other = CannonLoop(left, right, seed=3, passive=True, vision_hz=25, body=body)
+    # the same loop without the familiar-size cue is another configuration
+    other = CannonLoop(left, right, seed=2, passive=True, vision_hz=25, body=body, familiar_size=False)
+    assert other.size is None and loop.size is not None and not other.config["familiar_size"]
     with pytest.raises(BiolabError, match="another configuration"):
         run_cannon(other, 3, out, progress=False, models=tiny_models)
     # both eyes' files are called model.pt: each has its own digest, so swapped eyes are refused
