@@ -146,6 +146,27 @@ def test_tracker_uses_the_familiar_size_distances():
         BallTracker(g).add(0.0, eyes, eyes, [1.0, -1.0])
 
 
+def test_tracker_jacobian_is_the_residuals_derivative():
+    """The fit's closed-form Jacobian against central differences of its residuals."""
+    from biolab.cannon import BallTracker
+
+    rng = np.random.default_rng(4)
+    tracker = BallTracker(np.array([0, 0, -9.81]))
+    n = 7
+    dt = np.linspace(-0.3, 0.0, n)
+    o = rng.normal(0, 0.05, (n, 2, 3)) + [0, 0, 1.2]
+    u = rng.normal(size=(n, 2, 3))
+    u /= np.linalg.norm(u, axis=-1, keepdims=True)
+    has_d = rng.random((n, 2)) < 0.6
+    log_d = np.log(rng.uniform(1, 3, has_d.sum()))
+    x = np.array([0.1, 2.0, 1.4, 0.2, -3.0, 1.0])
+    args = (dt, o, u, log_d, has_d)
+    numeric = np.stack([(tracker._residuals(x + h, *args) - tracker._residuals(x - h, *args)) / 2e-6
+                        for h in np.eye(6) * 1e-6], axis=1)
+    np.testing.assert_allclose(tracker._jacobian(x, *args), numeric, atol=1e-7)
+    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d)).shape == (n * 6, 6)
+
+
 def test_familiar_size_measures_the_distance_of_a_rendered_ball(body):
     """Calibrated on views of the ball at known places, the cue gives the distance of balls at
     other places from their images alone, against the exact distance."""
@@ -320,6 +341,8 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     gif = Image.open(out / "cannon.gif")
     assert gif.n_frames == -(-len(first.results[1].frames) // 2)
     assert gif.size[0] == 360 + 2 * 270 + 3 * 4
+    band = np.asarray(gif.convert("RGB"))[2:14, :140]            # the caption: white text on a dark band
+    assert (band.min(axis=2) > 200).any() and (band.max(axis=2) < 40).mean() > 0.3
     # a kill mid-write leaves a cut last line: that shot is fired again, the others are kept
     lines = (out / "shots.jsonl").read_text().splitlines()
     (out / "shots.jsonl").write_text(lines[0] + "\n" + lines[1][:40])

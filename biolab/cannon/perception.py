@@ -335,6 +335,26 @@ class BallTracker:
         size = (np.log(r[has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)
         return np.concatenate([angle, size])
 
+    def _jacobian(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
+                  log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
+        """d residuals / d (p0, v0), in closed form (finite differences cost the fit 7 residual
+        evaluations per step, half of the loop's tracking time)."""
+        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2
+        w = p[:, None, :] - o                                                          # (n, 2, 3)
+        r = np.linalg.norm(w, axis=-1)[..., None]                                      # (n, 2, 1)
+        (u0, u1, u2), zero = np.moveaxis(u, -1, 0), np.zeros(u.shape[:-1])
+        skew = np.stack([np.stack([zero, -u2, u1], -1), np.stack([u2, zero, -u0], -1),
+                         np.stack([-u1, u0, zero], -1)], -2)                           # [u]×, (n, 2, 3, 3)
+        c = np.cross(u, w) / r
+        # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
+        dw = (skew / r[..., None] - c[..., :, None] * w[..., None, :] / (r * r)[..., None])
+        jac = np.concatenate([dw, dw * dt[:, None, None, None]], axis=-1).reshape(-1, 6)
+        if not has_d.any():
+            return jac
+        ds = (w / (r * r))[has_d] * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)  # d log|w| / dw
+        rows = np.broadcast_to(dt[:, None], has_d.shape)[has_d]
+        return np.concatenate([jac, np.concatenate([ds, ds * rows[:, None]], axis=1)])
+
     def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(t0, p0, v0): position and velocity at the latest frame's time t0."""
         from scipy.optimize import least_squares
@@ -352,8 +372,9 @@ class BallTracker:
             dt = np.array(self.sight_times) - t0
             distances = np.array(self.distances)
             has_d = np.isfinite(distances)
-            res = least_squares(self._residuals, x0, args=(dt, np.array(self.origins), np.array(self.directions),
-                                                          np.log(distances[has_d]), has_d),
+            res = least_squares(self._residuals, x0, jac=self._jacobian,
+                                args=(dt, np.array(self.origins), np.array(self.directions),
+                                      np.log(distances[has_d]), has_d),
                                 loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
             ok = np.all(np.isfinite(res.x))
             x = res.x if ok else x0

@@ -18,8 +18,9 @@ import numpy as np
 from ..errors import check_range
 
 #: Defaults of the video, in one place: pixels of the external view and of each retina panel,
-#: samples per pixel, vision frames per video frame.
-VIDEO = dict(size=(360, 270), retina=270, spp=8, stride=2)
+#: samples per pixel (32: at 8 the sky's emitter samples speckle the floor; 0.3 s a frame on 2
+#: cores), vision frames per video frame.
+VIDEO = dict(size=(360, 270), retina=270, spp=32, stride=2)
 
 
 class VideoRecorder:
@@ -63,8 +64,9 @@ class VideoRecorder:
         maps = [response_image(onv[k], retinas[k], size=self.retina, white=white) for k in range(2)]
         h = max(outside.shape[0], self.retina)
         panels = [np.pad(p, ((0, h - p.shape[0]), (0, 4), (0, 0))) for p in (outside, *maps)]
-        picture = np.concatenate(panels, axis=1)
-        self.frames.append((np.clip(picture, 0, 1) * 255).astype(np.uint8))
+        picture = (np.clip(np.concatenate(panels, axis=1), 0, 1) * 255).astype(np.uint8)
+        captions = (f"shot {shot.index}  t = {time:.2f} s  muscles by activation", "left retina", "right retina")
+        self.frames.append(_caption(picture, captions, [0, outside.shape[1] + 4, outside.shape[1] + self.retina + 8]))
         scene.set_activation(None)       # the retinas see the body's plain colours
 
     def save(self, path) -> Path | None:
@@ -75,7 +77,23 @@ class VideoRecorder:
 
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        images = [Image.fromarray(f) for f in self.frames]
+        # each frame's own 256-colour palette, undithered: GIF's default dithering speckles the
+        # smooth floor and sky like render noise
+        images = [Image.fromarray(f).quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+                  for f in self.frames]
         images[0].save(path, save_all=True, append_images=images[1:], loop=0,
                        duration=int(round(1000 * self.spacing_s)), optimize=False)
         return path
+
+
+def _caption(picture: np.ndarray, texts, lefts) -> np.ndarray:
+    """``picture`` with each text written at the top left of its panel (white on a dark band)."""
+    from PIL import Image, ImageDraw
+
+    image = Image.fromarray(picture)
+    draw = ImageDraw.Draw(image)
+    for text, left in zip(texts, lefts):
+        box = draw.textbbox((left + 4, 3), text)
+        draw.rectangle((box[0] - 2, box[1] - 2, box[2] + 2, box[3] + 2), fill=(20, 20, 20))
+        draw.text((left + 4, 3), text, fill=(255, 255, 255))
+    return np.asarray(image)
