@@ -175,8 +175,13 @@ def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0:
                 x[free] = z
                 break
             with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(z < lf, (lf - xf) / (z - xf), (hf - xf) / (z - xf))
-            x[free] = np.clip(xf + float(np.clip(room[out].min(), 0.0, 1.0)) * (z - xf), lf, hf)
+                room = np.where(out, np.where(z < lf, (lf - xf) / (z - xf), (hf - xf) / (z - xf)), np.inf)
+            block = int(np.argmin(room))
+            x[free] = np.clip(xf + float(np.clip(room[block], 0.0, 1.0)) * (z - xf), lf, hf)
+            # the variable that stops the step lands on its bound exactly: rounding could leave it
+            # a hair inside, and the same step would then repeat, shorter each time, for ever
+            i = np.flatnonzero(free)[block]
+            x[i] = lo[i] if z[block] < lf[block] else hi[i]
             at_lo |= free & (x <= lo)
             at_hi |= free & (x >= hi)
             free = ~(at_lo | at_hi)
