@@ -5,7 +5,7 @@ covers on a retina, ``Ω = 2π (1 − cos ρ)`` with ``sin ρ = r / d``, gives i
 alone (:mod:`biolab.cannon.perception`) measures depth poorly far away: its error grows as d² over
 the 63 mm baseline, about 1 m per degree at 2 m, and the ballistic tracker was sure of a flight
 only 0.4-0.5 s before it arrived. The size of the image does not depend on the baseline: on the
-loop's frames its per-frame distance error is 2-4% (median) at 0.5-2.5 m (README "The cannon").
+loop's frames its per-frame distance error is 3-4% (median) at 0.5-3 m (README "The cannon").
 
 What the retina sees of the ball
 --------------------------------
@@ -14,9 +14,9 @@ the ball responds (red-ON above :data:`LIT_SHARE` of the window's peak) only whe
 light: of the disc's photoreceptors only 10-70% do. That share depends on how much of the ball's
 visible half faces the sun, the *phase* of the ball as of the Moon: with ``φ`` the angle at the ball
 between the eye and the sun, the lit share is ``s = a + b (1 + cos φ) / 2`` (``b`` the sunlit part,
-``a`` the sky's). :meth:`FamiliarSize.calibrate` measures ``a`` and ``b`` by rendering the ball at
+``a`` the sky's). :meth:`FamiliarSize.calibrated` measures ``a`` and ``b`` by rendering the ball at
 known places with the loop's own scene, lights and spp, as a child learns the size of a ball by
-handling it; without it the cue is off by up to a factor of two.
+handling it; with one constant share instead the distance was off by up to 40%.
 
 The measured solid angle is the sum, over the photoreceptors within :data:`WINDOW_DEG` of the
 fovea that respond, of each one's solid angle (the spherical Voronoi cell of its direction; for
