@@ -39,7 +39,7 @@ Between frames the chosen limb's muscles get the motor teacher's activations
 ``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
 keep them are recomputed each step from the activation dynamics: holding the controls instead
 would drive the activations past the solution). The neck's and the limb's static optimisations
-are the loop's largest cost (39% at the last benchmark), and the loop runs BLAS on one thread
+are the loop's largest cost (41% at the last benchmark), and the loop runs BLAS on one thread
 (see :meth:`CannonLoop.shoot`);
 the other limbs keep their holding activations; the neck holds its tone. The human never reads the ball's state: the
 ONVs are its only input.
@@ -198,7 +198,7 @@ class CannonLoop:
         its tone and the head does not turn.
     familiar_size:
         Give the tracker each eye's distance to the ball from the size of its image
-        (:mod:`biolab.cannon.familiar_size`, calibrated at construction, about 1 s); the
+        (:mod:`biolab.cannon.familiar_size`, calibrated at construction, about 0.5 s); the
         networks' eyes only (perfect eyes have exact lines of sight).
     passive:
         Move no limb (the baseline; module docstring).

@@ -5,8 +5,9 @@ MuJoCo's muscle (``gaintype``/``biastype`` muscle, ``dyntype`` muscle) produces 
 ``f = gain(L, V) · act + bias(L)`` along its tendon, with ``gain = -F0 · FL(L) · FV(V)`` and
 ``bias = -F0 · FP(L)`` (negative: muscles pull). The generalized force it exerts is
 ``moment · f``. Both are evaluated here with MuJoCo's curves (``mju_muscleGain`` and
-``mju_muscleBias``, vectorised; tested equal to them) on the state ``mj_forward`` left in ``data``, so the static optimisation of
-:mod:`biolab.control.static_opt` works with exactly the forces the simulation will apply.
+``mju_muscleBias``, vectorised; tested equal to them) on the state ``mj_forward`` left in
+``data``, so the static optimisation of :mod:`biolab.control.static_opt` works with the forces
+the simulation will apply.
 
 Activation follows ``d act / dt = (ctrl - act) / τ`` with ``τ = τ_act (0.5 + 1.5 act)`` when
 ``ctrl > act`` and ``τ_deact / (0.5 + 1.5 act)`` otherwise (Millard et al. 2013, MuJoCo's
@@ -61,7 +62,7 @@ def force_affine(model: mujoco.MjModel, data: mujoco.MjData, actuators) -> tuple
     MuJoCo's ``mju_muscleGain`` and ``mju_muscleBias`` (its piecewise-quadratic length and
     velocity curves, ``engine_util_misc.c``) evaluated for all muscles at once in numpy: a loop
     of the two calls per muscle cost 0.65 ms per command for the neck's 72 muscles. Equal to
-    MuJoCo's own functions to the last bits (``tests/test_teacher.py``).
+    MuJoCo's own functions to 1e-13, relative (``tests/test_teacher.py``).
 
     Parameters
     ----------

@@ -23,9 +23,11 @@ Warm start (``start=``): a controller that solves the same problem every 2 ms st
 the previous step's solution, whose active set (the activations at a bound) rarely changes from
 one step to the next. :func:`solve_activations` then runs the active-set iteration of
 Stark & Parker (1995, BVLS; Lawson & Hanson's NNLS for two-sided bounds) from that point instead
-of from the unconstrained solution, typically one or two least-squares solves instead of tens; if
-it has not converged in a few iterations it falls back to SciPy's BVLS from scratch. The problem
-is strictly convex in the activations, so both give the same activations (tested against BVLS).
+of from the unconstrained solution, each subproblem a Cholesky solve of the normal equations'
+free block; if it has not converged in :data:`WARM_ITERATIONS` iterations it falls back to
+SciPy's BVLS from scratch. The problem is strictly convex in the activations, so both give the
+same activations (tested against BVLS; `benchmarks/bench_solvers.py`: 4× faster on the neck's
+problems along a head turn, equal within 4e-10).
 """
 
 from __future__ import annotations
