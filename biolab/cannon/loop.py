@@ -104,8 +104,11 @@ COMMIT_SPREAD_M = 0.05
 COMMIT_LATEST_S = 0.4
 COMMIT_LATE_SPREAD_M = 0.25
 #: The eyes lead the ball along the tracker's prediction once it is this certain (standard
-#: error, m, of the position one frame ahead).
-PURSUIT_SPREAD_M = 0.05
+#: error, m, of the position one frame ahead). With the familiar-size cue the fit's standard error
+#: shrinks sooner than its error does: at 5 cm the lead started on predictions still centimetres
+#: off, and foveation 0.2-0.4 s after the launch was 1.22° (median) against 0.81° at 3 cm, the
+#: interceptions the same (97 / 100).
+PURSUIT_SPREAD_M = 0.03
 #: The depth (m) at which a lost eye is yoked onto the other's line of sight before any frame
 #: has triangulated: about the cannon's distance, where every ball starts (the eyes have seen
 #: the cannon; 0.5 m off at 2.5 m is a vergence error of 0.3°, within the fovea).
