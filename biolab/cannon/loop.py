@@ -201,7 +201,7 @@ class CannonLoop:
         its tone and the head does not turn.
     familiar_size:
         Give the tracker each eye's distance to the ball from the size of its image
-        (:mod:`biolab.cannon.familiar_size`, calibrated at construction, about 0.5 s); the
+        (:mod:`biolab.cannon.familiar_size`, calibrated at construction, 0.6-0.7 s); the
         networks' eyes only (perfect eyes have exact lines of sight).
     passive:
         Move no limb (the baseline; module docstring).

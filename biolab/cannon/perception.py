@@ -36,7 +36,7 @@ MIN_ESTIMATES = 4
 ANGLE_SCALE_DEG = 1.0
 #: Relative error of a familiar-size distance (:mod:`biolab.cannon.familiar_size`) that the
 #: tracker weighs like an angular error of :data:`ANGLE_SCALE_DEG` (the cue's per-frame error is
-#: 2-4%; weighed at its own precision it pulls the flight by the few frames where an arm hides part
+#: 3-4%; weighed at its own precision it pulls the flight by the few frames where an arm hides part
 #: of the ball; 6% and 20% gave slightly worse predictions on recorded shots, 3% worse still).
 SIZE_SCALE = 0.1
 #: Radius (deg) of the fovea whose red response tells whether an eye still has the ball.
@@ -321,31 +321,32 @@ class BallTracker:
         coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
         return coef.ravel()
 
+    def _sight(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray):
+        """For the parabola ``x`` = (p0, v0): each frame's and eye's vector to the ball w (n, 2, 3),
+        its length r (n, 2, 1) and ``u × w / r`` (n, 2, 3), the sine of the sight-line error. The
+        cross product is written out: np.cross's axis handling was a third of the fit's time."""
+        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
+        w = p[:, None, :] - o
+        r = np.linalg.norm(w, axis=-1, keepdims=True)
+        (u0, u1, u2), (w0, w1, w2) = np.moveaxis(u, -1, 0), np.moveaxis(w, -1, 0)
+        return w, r, np.stack([u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0], axis=-1) / r
+
     def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
                    log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
-        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
-        w = p[:, None, :] - o                                                          # (n, 2, 3)
-        r = np.linalg.norm(w, axis=-1)                                                 # (n, 2)
-        # |u × w| / |w| is the sine of the angle between the line of sight and the ball (the
-        # cross product written out: np.cross's axis handling was a third of the fit's time)
-        (u0, u1, u2), (w0, w1, w2) = np.moveaxis(u, -1, 0), np.moveaxis(w, -1, 0)
-        angle = (np.stack([u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0], axis=-1) / r[..., None]).ravel()
+        _, r, sine = self._sight(x, dt, o, u)
         if not has_d.any():
-            return angle
-        size = (np.log(r[has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)
-        return np.concatenate([angle, size])
+            return sine.ravel()
+        size = (np.log(r[..., 0][has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)
+        return np.concatenate([sine.ravel(), size])
 
     def _jacobian(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
                   log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
         """d residuals / d (p0, v0), in closed form (finite differences cost the fit 7 residual
         evaluations per step, half of the loop's tracking time)."""
-        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2
-        w = p[:, None, :] - o                                                          # (n, 2, 3)
-        r = np.linalg.norm(w, axis=-1)[..., None]                                      # (n, 2, 1)
+        w, r, c = self._sight(x, dt, o, u)
         (u0, u1, u2), zero = np.moveaxis(u, -1, 0), np.zeros(u.shape[:-1])
         skew = np.stack([np.stack([zero, -u2, u1], -1), np.stack([u2, zero, -u0], -1),
                          np.stack([-u1, u0, zero], -1)], -2)                           # [u]×, (n, 2, 3, 3)
-        c = np.cross(u, w) / r
         # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
         dw = (skew / r[..., None] - c[..., :, None] * w[..., None, :] / (r * r)[..., None])
         jac = np.concatenate([dw, dw * dt[:, None, None, None]], axis=-1).reshape(-1, 6)
