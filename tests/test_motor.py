@@ -11,8 +11,8 @@ import zarr
 
 from biolab import BiolabError
 from biolab.cli import main
-from biolab.control import (MotorController, MotorFeatures, MinimumJerk, NetworkPolicy, TeacherPolicy,
-                            motor_teacher, start_random_reach)
+from biolab.control import (MOTOR_TONE, DesiredPolicy, MotorController, MotorFeatures, MinimumJerk, NetworkPolicy,
+                            TeacherPolicy, motor_teacher, start_random_reach)
 from biolab.data.motor import LAYOUT, MotorSynthConfig, synthesize_motor
 from biolab.nets import reflex_dnn, voluntary_dnn
 from biolab.train import MotorData, fit, fit_motor, load_model, read_log
@@ -69,7 +69,7 @@ def test_dataset_contents(dataset):
     a = _arrays(dataset)
     attrs = dict(zarr.open_group(str(dataset)).attrs)
     f = attrs["features"]
-    assert attrs["format"] == "biolab.motor/1" and attrs["n"] == 3
+    assert attrs["format"] == "biolab.motor/2" and attrs["n"] == 3
     assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126)
     assert a["delta"].shape == a["desired"].shape == (3, 80, 63)
     assert a["desired"].min() >= -1e-6 and a["desired"].max() <= 1 + 1e-6
@@ -128,6 +128,34 @@ def test_controller_with_teacher_retraces_teacher(body):
     assert np.abs(np.array(ref)[-1] - np.array(ref)[0]).max() > 1e-3      # it did move
 
 
+def test_warm_started_teacher_meets_the_cold_teachers_optimum(body):
+    """Synthesis warm-starts the static optimisations. Along a reach the warm solver produces the
+    cold solver's torques (its residual, to 1e-6 of the torque); the activations agree only up to
+    the problem's nearly flat directions (redundant muscles whose effort weight, 1e-4, is below
+    the solvers' tolerances), which is part of the labels' step-to-step jitter (README)."""
+    m, d = body.model, body.data
+    target = start_random_reach(body, "left_arm", np.random.default_rng(5))
+    features = MotorFeatures.of(body, "left_arm")
+    warm, cold = motor_teacher(body, "left_arm", warm_start=True), motor_teacher(body, "left_arm")
+    assert warm.rest_activation == MOTOR_TONE > 0          # the co-contraction the labels are made with
+    path = MinimumJerk(d.site_xpos[features.site].copy(), target, 0.1)
+    worst = 0.0
+    for k in range(40):
+        mujoco.mj_step1(m, d)
+        ref = path.at(k * m.opt.timestep)
+        a, b = warm.command(d, *ref), cold.command(d, *ref)
+        worst = max(worst, np.linalg.norm(a.solution.residual - b.solution.residual) / np.linalg.norm(b.solution.torque))
+        d.ctrl[features.actuators] = a.ctrl
+        mujoco.mj_step2(m, d)
+    assert worst < 1e-6, worst
+    # DesiredPolicy hands the controller exactly those labels.
+    ctl = MotorController(m, features, DesiredPolicy(cold), 0.1)
+    ctl.reset(d, target)
+    mujoco.mj_step1(m, d)
+    want = cold.command(d, *ctl.path.at(0.0), desired=True).desired
+    np.testing.assert_allclose(DesiredPolicy(cold)(ctl, d, ctl.path.at(0.0)), want - d.act[features.actadr], atol=1e-12)
+
+
 def test_training_loss_drops_and_reflex_learns_residual(dataset, tmp_path):
     paths = fit_motor(dataset, tmp_path / "run", epochs=6, batch=32, val_fraction=0.34, progress=False,
                       net={"hidden": [64, 64]})
@@ -183,6 +211,44 @@ def test_imitation_beats_zero_activation(body, dataset, tmp_path):
     assert net_err < 0.5 * zero_err, (net_err, zero_err)
 
 
+def test_dagger_chunks_are_driven_by_the_network_and_labelled_by_the_teacher(body, dataset, tmp_path, capsys):
+    import shutil
+
+    from biolab.control import NetworkPolicy
+    from biolab.data.motor import make_chunk
+
+    paths = fit_motor(dataset, tmp_path / "run", epochs=1, batch=64, val_fraction=0.34, progress=False,
+                      net={"hidden": [16]}, reflex=False)
+    data = tmp_path / "data"
+    shutil.copytree(dataset, data)
+    cfg = MotorSynthConfig(**{**CFG.to_dict(), "executor": str(paths["voluntary"])})
+    synthesize_motor(data, 4, cfg, progress=False, body=body)
+    synthesize_motor(data, 4, cfg, progress=False, body=body)          # done: nothing changes
+    got = _arrays(data)
+    attrs = dict(zarr.open_group(str(data), mode="r").attrs)
+    assert got["executor"].tolist() == [-1, -1, -1, 0] and attrs["n"] == 4
+    assert attrs["executors"] == [{"model": str(paths["voluntary"].resolve()),
+                                   "sha256": attrs["executors"][0]["sha256"]}] and len(attrs["executors"][0]["sha256"]) == 64
+    np.testing.assert_array_equal(got["desired"][:3], _arrays(dataset)["desired"])     # the teacher's chunks untouched
+    # Chunk 3 is a function of its seed and its executor: remade directly, the same bytes; driven
+    # by the teacher instead, another trajectory from the same start (labels still the teacher's).
+    again = make_chunk(CFG, body, 3, executor=NetworkPolicy(load_model(paths["voluntary"])), executor_index=0)
+    teacher = make_chunk(CFG, body, 3)
+    np.testing.assert_array_equal(again["voluntary"][0], got["voluntary"][3])
+    np.testing.assert_array_equal(teacher["start"][0], got["start"][3])
+    assert np.abs(teacher["voluntary"][0, -1] - got["voluntary"][3, -1]).max() > 1e-3
+    # One-line refusals: a reflex model, a model of another limb, no file.
+    for bad, message in ((paths["voluntary"].parent.parent / "reflex" / "model.pt", "not a model file"),
+                         (tmp_path / "nothing.pt", "not a model file")):
+        assert main(["synth", "motor", "--complex", "left_arm", "--n", "1", "-o", str(tmp_path / "new"),
+                     "--executor", str(bad)]) == 2
+        assert message in capsys.readouterr().err
+        assert not (tmp_path / "new").exists()                            # refused before anything is made
+    with pytest.raises(BiolabError, match="not a right_arm voluntary motor DNN"):
+        synthesize_motor(tmp_path / "other", 1, MotorSynthConfig(complex="right_arm", executor=str(paths["voluntary"])),
+                         progress=False, body=body)
+
+
 def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     fit_motor(dataset, tmp_path / "run", epochs=1, batch=64, val_fraction=0.34, progress=False, net={"hidden": [16]})
     assert main(["eval", "motor", str(tmp_path / "run"), "--n", "1", "-o", str(tmp_path / "ev")]) == 0
@@ -191,7 +257,8 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     import json
 
     res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
-    assert res["network"]["trials"] == res["teacher"]["trials"] == 1
+    assert res["network"]["trials"] == res["teacher"]["trials"] == res["labels"]["trials"] == 1
+    assert "the labels executed" in out
     assert res["teacher"]["relative_residual_median"] is not None and res["network"]["relative_residual_median"] is None
     assert main(["eval", "motor", str(tmp_path / "run" / "reflex" / "model.pt"), "--n", "1"]) == 2
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2

@@ -204,6 +204,27 @@ def test_sampled_postures_satisfy_the_shoulder_rhythm(arm, data):
     assert eq.sum() == arm.neq and np.abs(data.efc_pos[:data.nefc][eq]).max() < 1e-9
 
 
+def test_joint_couplings_equal_numpys_polynomials_one_by_one(arm, data):
+    """All couplings at once give, to the bit, what numpy.polyval gives per equality; a
+    deactivated equality leaves its joint alone."""
+    from biolab.control import satisfy_joint_equalities
+
+    rng = np.random.default_rng(8)
+    eqs = [e for e in range(arm.neq) if int(arm.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and arm.eq_obj2id[e] >= 0]
+    assert len(eqs) >= 5
+    off = eqs[0]
+    data.eq_active[off] = 0
+    lo, hi = arm.jnt_range[:, 0], arm.jnt_range[:, 1]
+    data.qpos[arm.jnt_qposadr] = lo + rng.uniform(0.2, 0.8, arm.njnt) * (hi - lo)
+    before = data.qpos.copy()
+    satisfy_joint_equalities(arm, data)
+    for e in eqs:
+        a, b = arm.jnt_qposadr[arm.eq_obj1id[e]], arm.jnt_qposadr[arm.eq_obj2id[e]]
+        want = before[a] if e == off else arm.qpos0[a] + np.polyval(arm.eq_data[e, 4::-1], data.qpos[b] - arm.qpos0[b])
+        assert data.qpos[a] == want, (e, data.qpos[a], want)
+    data.eq_active[off] = 1
+
+
 def test_teacher_holds_the_hand_against_gravity(arm, data):
     acts = muscle_actuators(arm)
     sample_posture(arm, data, np.arange(arm.njnt), np.random.default_rng(5))

@@ -37,6 +37,11 @@ activation with those inputs, 0.018, fifty times copying the current activation 
 without them, 0.042 of a variance of 0.064. A rate limit often pins the teacher's next
 activation to the current one, a record of the past that the state does not show; the desired
 activation depends on the state and the plan alone.
+
+The teacher of the labels co-contracts (:data:`~biolab.control.policy.MOTOR_TONE`): with least
+effort its desired activations, approached at the rate of activation dynamics, end a reach 5 cm
+off where the teacher ends 0.4 cm off; with the floor, 0.9 cm (``biolab eval motor`` runs the
+labels as a policy beside the DNNs).
 """
 
 from __future__ import annotations

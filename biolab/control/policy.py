@@ -11,6 +11,7 @@ with a *policy* that returns activation changes ``Δa``:
 
 :class:`TeacherPolicy` is the teacher in this form (its ``Δa`` is its static optimisation's
 activation minus the current one), so the controller with it retraces the teacher exactly;
+:class:`DesiredPolicy` executes the teacher's desired activations, the DNNs' labels;
 :class:`NetworkPolicy` runs the voluntary DNN, plus the reflex DNN once the plan has ended and the
 complex holds the target.
 """
@@ -26,14 +27,27 @@ from .muscles import activation_bounds, ctrl_for_activation
 from .teacher import MinimumJerk, Teacher
 
 
-def motor_teacher(body, group: str) -> Teacher:
-    """The teacher of the motor DNNs: posture law towards the model's reference posture.
+#: Co-contraction of the motor DNNs' teacher: the activation its effort term pulls towards.
+#: The DNNs learn the teacher's *desired* activations, which the controller can only approach
+#: at the rate of activation dynamics. Under least effort (0) most muscles are wanted at 0 and
+#: released slowly (deactivation 40 ms and slower at low activation), and the teacher's own
+#: desired activations, executed that way, end 5 cm (median) off 10 left-arm targets where the
+#: teacher ends 0.4 cm off; with a floor of 0.15-0.25 the muscles stay in the fast range of their
+#: dynamics, stiffer and damped by their force-velocity curve, and end 1.0-1.4 cm off (README).
+MOTOR_TONE = 0.25
+
+
+def motor_teacher(body, group: str, warm_start: bool = False) -> Teacher:
+    """The teacher of the motor DNNs: posture law towards the model's reference posture, effort
+    about a co-contraction floor (:data:`MOTOR_TONE`).
 
     (:func:`~biolab.control.reach_trials` pulls towards each trial's start posture instead; the
-    DNNs cannot see the start posture, so their teacher's must be a fixed one.)
+    DNNs cannot see the start posture, so their teacher's must be a fixed one.) ``warm_start``
+    as :class:`~biolab.control.Teacher`'s, for a teacher stepped along trajectories.
     """
     g = body.group(group)
-    return Teacher(body.model, g.actuators, g.joints, g.end_effector_site)
+    return Teacher(body.model, g.actuators, g.joints, g.end_effector_site, rest_activation=MOTOR_TONE,
+                   warm_start=warm_start)
 
 
 class TeacherPolicy:
@@ -49,6 +63,25 @@ class TeacherPolicy:
     def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
         self.last = self.teacher.command(data, *reference)
         return self.last.solution.activation - data.act[controller.features.actadr]
+
+
+class DesiredPolicy:
+    """The teacher's *desired* activations executed as the DNNs' are: the labels' own ceiling.
+
+    The motor DNNs learn ``Command.desired`` and the controller approaches their output at the
+    rate of activation dynamics; this policy hands the controller the labels themselves, so it is
+    what a voluntary DNN that imitated its labels exactly would do (``biolab eval motor`` runs
+    it beside the DNNs and the teacher).
+    """
+
+    def __init__(self, teacher: Teacher):
+        self.teacher = teacher
+
+    def reset(self) -> None:
+        pass
+
+    def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
+        return self.teacher.command(data, *reference, desired=True).desired - data.act[controller.features.actadr]
 
 
 class NetworkPolicy:

@@ -218,7 +218,7 @@ class Teacher:
         self.omega, self.effort_weight = float(omega), float(effort_weight)
         self.posture_kp, self.posture_kd = float(posture_kp), float(posture_kd)
         self.rest_activation = float(rest_activation)
-        self.warm_start, self._last = bool(warm_start), None
+        self.warm_start, self._last, self._last_free = bool(warm_start), None, None
         qadr = model.jnt_qposadr[self.joints]
         self._qadr = qadr
         self.rest = model.qpos0[qadr].copy() if rest is None else np.asarray(rest, dtype=float)
@@ -286,7 +286,10 @@ class Teacher:
         sol = solve(lower, upper, self._last if self.warm_start else None)
         self._last = sol
         ctrl = ctrl_for_activation(m, data, self.actuators, sol.activation)
-        free = solve(np.zeros_like(lower), np.ones_like(upper)).activation if desired else None
+        free = None
+        if desired:
+            unbounded = solve(np.zeros_like(lower), np.ones_like(upper), self._last_free if self.warm_start else None)
+            self._last_free, free = unbounded, unbounded.activation
         return Command(ctrl, sol, qacc, error, free)
 
     # -- pieces -----------------------------------------------------------------------------

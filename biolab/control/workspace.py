@@ -8,6 +8,8 @@ from it is not a reachable target).
 
 from __future__ import annotations
 
+import weakref
+
 import mujoco
 import numpy as np
 
@@ -18,18 +20,37 @@ def satisfy_joint_equalities(model: mujoco.MjModel, data: mujoco.MjData) -> None
     """Set every joint coupled by an active joint equality from its driver, then ``mj_forward``.
 
     MuJoCo's joint equality is ``q1 - q1_ref = c0 + c1 Δ + c2 Δ² + c3 Δ³ + c4 Δ⁴`` with
-    ``Δ = q2 - q2_ref`` (``ref`` = ``qpos0``); chains (a driver that is itself coupled) settle by
-    repeating the pass.
+    ``Δ = q2 - q2_ref`` (``ref`` = ``qpos0``). All couplings are evaluated at once (Horner's
+    rule on arrays, as ``numpy.polyval`` computes it); chains (a driver that is itself coupled)
+    settle by repeating the pass until nothing changes.
     """
-    eqs = [e for e in range(model.neq)
-           if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and data.eq_active[e] and model.eq_obj2id[e] >= 0]
-    for _ in range(3):
-        for e in eqs:
-            a = model.jnt_qposadr[model.eq_obj1id[e]]
-            b = model.jnt_qposadr[model.eq_obj2id[e]]
-            x = data.qpos[b] - model.qpos0[b]
-            data.qpos[a] = model.qpos0[a] + np.polyval(model.eq_data[e, 4::-1], x)
+    eq, coupled, driver, coef = _joint_equalities(model)
+    on = data.eq_active[eq].astype(bool)
+    coupled, driver, coef = coupled[on], driver[on], coef[on]
+    for _ in range(len(coupled) + 1):
+        x = data.qpos[driver] - model.qpos0[driver]
+        value = np.zeros_like(x)
+        for c in coef.T:
+            value = value * x + c
+        value += model.qpos0[coupled]
+        if np.array_equal(value, data.qpos[coupled]):
+            break
+        data.qpos[coupled] = value
     mujoco.mj_forward(model, data)
+
+
+#: Per model: its joint equalities' ids, coupled and driver qpos addresses, and polynomial
+#: coefficients (highest power first); sampling postures calls this thousands of times.
+_EQUALITIES: "weakref.WeakKeyDictionary[mujoco.MjModel, tuple]" = weakref.WeakKeyDictionary()
+
+
+def _joint_equalities(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    if model not in _EQUALITIES:
+        eq = np.array([e for e in range(model.neq)
+                       if int(model.eq_type[e]) == int(mujoco.mjtEq.mjEQ_JOINT) and model.eq_obj2id[e] >= 0], dtype=int)
+        _EQUALITIES[model] = (eq, model.jnt_qposadr[model.eq_obj1id[eq]], model.jnt_qposadr[model.eq_obj2id[eq]],
+                              model.eq_data[eq, 4::-1].copy())
+    return _EQUALITIES[model]
 
 
 def in_contact(model: mujoco.MjModel, data: mujoco.MjData, joints) -> bool:

@@ -34,7 +34,7 @@ def cmd_synth_motor(args) -> None:
     from .store import open_dataset
 
     cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, noise=args.noise,
-                           push_share=args.push_share)
+                           push_share=args.push_share, executor=args.executor)
     try:
         synthesize_motor(args.output, args.n, cfg)
     except KeyboardInterrupt:
@@ -107,6 +107,9 @@ def add_commands(sub) -> None:
                    help=f"largest spread of the noise added to executed activations (default {MOTOR['noise']})")
     p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
                    help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
+    p.add_argument("--executor", metavar="MODEL", default=None,
+                   help="a trained voluntary DNN (OUT/voluntary/model.pt) drives the trials this run adds, the "
+                        "teacher labels them (DAgger); default: the teacher drives")
     p.set_defaults(func=cmd_synth_motor)
 
     from .limb import COMPLEXES as LIMBS, DEFAULTS as LIMB

@@ -16,12 +16,15 @@ So that the samples cover states around the teacher's path and not only on it (a
 imitates it drifts off the path and must know the way back), the executed activations are the
 teacher's plus temporally correlated noise (an Ornstein-Uhlenbeck process, time constant
 :data:`NOISE_TAU_S`, spread drawn per trial in ``[0, noise]``), while the labels stay the
-teacher's own clean response (DART, Laskey et al. 2017). In a share ``push_share`` of the trials
+teacher's own clean response (DART, Laskey et al. 2017). Later chunks may be executed by a trained
+voluntary DNN instead (``executor``, DAgger, Ross et al. 2011): the network drives the limb, plus
+the same noise, and the teacher labels every state it visits, so the data cover the states the
+network's own mistakes lead to. In a share ``push_share`` of the trials
 a force pulse on the effector's body during the hold (random direction, magnitude in
 ``push_n`` newtons, :data:`PUSH_S` long) makes the muscles stretch: those are the reflex DNN's
 informative samples.
 
-Format ``biolab.motor/1`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
+Format ``biolab.motor/2`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
 --------------------------------------------------------------------------------------------
 ``voluntary``  (n, S, Fv) float32 voluntary state per step (S = settle / timestep steps): the
                 voluntary DNN's inputs, then the current activations (:mod:`biolab.control.features`)
@@ -34,11 +37,14 @@ Format ``biolab.motor/1`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``noise``      (n,)       the trial's noise spread (activation)
 ``push``       (n, 3)     the pulse's force (N), zero when none
 ``push_time``  (n,)       its start, seconds after the reach's start
+``executor``   (n,)       who drove the trial: -1 the teacher, i ≥ 0 ``attrs["executors"][i]``
 
 attrs: ``complex``, ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
-"hold_step": H}``; the hold starts at step H), the rollout settings, ``seeds`` and
+"hold_step": H}``; the hold starts at step H), the rollout settings, ``teacher_tone``, ``seeds``,
+``executors`` (the voluntary models that drove chunks: file and sha256) and
 ``feature_definition``. Chunk ``k``'s trials come from ``numpy.random.default_rng([seed, k])``
-alone, so a resumed run equals an uninterrupted one byte for byte.
+and the chunk's executor alone, so a resumed run equals an uninterrupted one byte for byte, and
+the same sequence of commands gives the same dataset.
 """
 
 from __future__ import annotations
@@ -65,7 +71,7 @@ DEFAULTS = dict(noise=0.02, push_share=0.5)
 PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
 
 LAYOUT = store.Layout(
-    format="biolab.motor/1",
+    format="biolab.motor/2",
     arrays={
         "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
         "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
@@ -77,9 +83,10 @@ LAYOUT = store.Layout(
         "noise": (lambda f: (), "float32"),
         "push": (lambda f: (3,), "float32"),
         "push_time": (lambda f: (), "float32"),
+        "executor": (lambda f: (), "int16"),
     },
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
-              "noise", "push_share", "push_n", "body"),
+              "teacher_tone", "noise", "push_share", "push_n", "body"),
     make="biolab synth motor --complex left_arm --n N -o",
 )
 
@@ -110,6 +117,10 @@ class MotorSynthConfig:
         Largest noise spread added to the executed activations (0: pure teacher rollouts).
     push_share:
         Share of trials with a force pulse on the effector during the hold.
+    executor:
+        A trained voluntary DNN (``model.pt`` of ``biolab train motor``) that drives the chunks
+        this run adds (DAgger); ``None``: the teacher drives them. Not part of the dataset's
+        identity: each trial records its executor.
     """
 
     complex: str = "left_arm"
@@ -119,6 +130,7 @@ class MotorSynthConfig:
     settle: float | None = None
     noise: float = DEFAULTS["noise"]
     push_share: float = DEFAULTS["push_share"]
+    executor: str | None = None
 
     def __post_init__(self):
         from ..control.evaluate import REACH_DURATION_S, SETTLE_S
@@ -135,6 +147,7 @@ class MotorSynthConfig:
 
     def attrs(self, body) -> dict:
         from ..control import MotorFeatures
+        from ..control.policy import MOTOR_TONE
         from ..control.features import __doc__ as definition
 
         f = MotorFeatures.of(body, self.complex)
@@ -144,7 +157,7 @@ class MotorSynthConfig:
                 "features": {"voluntary": f.voluntary_size, "reflex": f.reflex_size, "muscles": f.muscles,
                              "steps": steps, "hold_step": int(np.ceil(self.duration / dt - 1e-9))},
                 "seeds": {"data": self.seed}, "duration_s": self.duration, "settle_s": self.settle,
-                "timestep": dt, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
+                "timestep": dt, "teacher_tone": MOTOR_TONE, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
                 "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
                 "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
                 "muscles": body.group(self.complex).muscle_names(body.model),
@@ -159,8 +172,9 @@ class MotorSynthConfig:
 class _Demonstrator:
     """The teacher as a policy that records each step and executes a noisy, pushed version."""
 
-    def __init__(self, teacher, steps: int, sigma: float, push, push_time: float, rng, dt: float):
+    def __init__(self, teacher, steps: int, sigma: float, push, push_time: float, rng, dt: float, executor=None):
         self.teacher, self.sigma, self.push, self.push_time, self.rng, self.dt = teacher, sigma, push, push_time, rng, dt
+        self.executor = executor
         self.phi = np.exp(-dt / NOISE_TAU_S)
         self.k, self.steps = 0, steps
         self.body_id = teacher.model.site_bodyid[teacher.site]
@@ -187,7 +201,8 @@ class _Demonstrator:
         data.xfrc_applied[self.body_id, :3] = self.push if self.push_time <= t < self.push_time + PUSH_S else 0.0
         self.noise = self.phi * self.noise + self.sigma * np.sqrt(1 - self.phi ** 2) * self.rng.standard_normal(len(delta))
         self.k += 1
-        return delta + self.noise
+        executed = delta if self.executor is None else self.executor(controller, data, reference)
+        return executed + self.noise
 
 
 def _draw(body, complex: str, rng, tone, attempts: int = 10):
@@ -204,14 +219,19 @@ def _draw(body, complex: str, rng, tone, attempts: int = 10):
     return start_random_reach(body, complex, rng, tone)
 
 
-def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None) -> dict:
-    """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default)."""
+def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None,
+               executor=None, executor_index: int = -1) -> dict:
+    """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default), driven by
+    the teacher or by ``executor`` (a :class:`~biolab.control.NetworkPolicy`, recorded as
+    ``executor_index``)."""
     from ..control import MotorController, MotorFeatures, motor_teacher
 
     rng = np.random.default_rng([cfg.seed, k])
     m, d = body.model, body.data
     features = MotorFeatures.of(body, cfg.complex)
-    teacher = motor_teacher(body, cfg.complex)
+    # Warm starts carry over from trial to trial within the chunk only: a resumed run's chunks
+    # start as an uninterrupted run's do.
+    teacher = motor_teacher(body, cfg.complex, warm_start=True)
     tone = body.neck_tone()
     dt = float(m.opt.timestep)
     steps = int(round(cfg.settle / dt))
@@ -224,7 +244,7 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
         direction = rng.standard_normal(3)
         force = direction / np.linalg.norm(direction) * rng.uniform(lo, hi) * pushed
         push_time = rng.uniform(cfg.duration, max(cfg.duration, cfg.settle - 0.15)) if pushed else np.inf
-        demo = _Demonstrator(teacher, steps, sigma, force, push_time, rng, dt)
+        demo = _Demonstrator(teacher, steps, sigma, force, push_time, rng, dt, executor)
         controller = MotorController(m, features, demo, cfg.duration)
         controller.reset(d, target)
         start = d.site_xpos[features.site].copy()
@@ -239,9 +259,43 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
         out["noise"].append(sigma)
         out["push"].append(force)
         out["push_time"].append(push_time if pushed else 0.0)
+        out["executor"].append(executor_index)
         if on_trial:
             on_trial()
-    return {name: np.asarray(v, dtype=np.float32) for name, v in out.items()}
+    return {name: np.asarray(v, dtype=LAYOUT.arrays[name][1]) for name, v in out.items()}
+
+
+def _load_executor(cfg: MotorSynthConfig, body):
+    """The executor's policy and its ``attrs["executors"]`` entry, checked (``None`` for the teacher)."""
+    if cfg.executor is None:
+        return None, None
+    from ..control import NetworkPolicy
+    from ..control.features import MotorFeatures
+    from ..train.model_file import load_model
+
+    path = Path(cfg.executor)
+    if not path.is_file():
+        raise BiolabError(f"executor {path} is not a model file; give the voluntary/model.pt of `biolab train motor`")
+    model = load_model(path)
+    trained = model.meta.get("dataset_attrs", {}).get("complex")
+    if model.meta.get("eye") != "voluntary" or trained != cfg.complex:
+        raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary motor DNN; give the "
+                          f"voluntary/model.pt of a `biolab train motor` run on {cfg.complex} data")
+    if model.in_mean.shape[0] != MotorFeatures.of(body, cfg.complex).voluntary_inputs:
+        raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} gives "
+                          f"{MotorFeatures.of(body, cfg.complex).voluntary_inputs} (another body configuration?)")
+    return NetworkPolicy(model), {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
+
+
+def _executor_index(group, entry) -> int:
+    """``entry``'s index in the dataset's ``attrs["executors"]``, added there if new; -1: the teacher."""
+    if entry is None:
+        return -1
+    executors = list(group.attrs.get("executors", []))
+    if entry not in executors:
+        executors.append(entry)
+        group.attrs["executors"] = executors
+    return executors.index(entry)
 
 
 def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), progress: bool = True,
@@ -266,23 +320,28 @@ def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), pr
     Path
         ``out``; ``attrs["n"] >= n`` on return.
     """
+    from threadpoolctl import threadpool_limits
     from tqdm.auto import tqdm
 
     from ..body import build_body
 
     n = check_range("synth motor", "n", n, 1, 10**8, integer=True)
     body = body or build_body()
+    executor, entry = _load_executor(cfg, body)
     group, done = store.create_or_resume(out, n, cfg.attrs(body), LAYOUT)
     if done >= n:
         return Path(out)
+    index = _executor_index(group, entry)
     first = done // cfg.chunk        # a partial last chunk of an earlier, smaller run is redone
     bar = tqdm(total=n, initial=first * cfg.chunk, unit="trial", desc=f"synth motor {cfg.complex}",
                disable=not progress, smoothing=0.1)
     writer = store.ChunkWriter(group)
     try:
-        for k in range(first, -(-n // cfg.chunk)):
-            rows = min(cfg.chunk, n - k * cfg.chunk)
-            writer.put(k, make_chunk(cfg, body, k, rows, on_trial=lambda: bar.update(1)), k * cfg.chunk + rows)
+        # The teacher's matrices have 50-100 rows: BLAS worker threads only spin (2.5x slower on 2 cores).
+        with threadpool_limits(1, user_api="blas"):
+            for k in range(first, -(-n // cfg.chunk)):
+                rows = min(cfg.chunk, n - k * cfg.chunk)
+                writer.put(k, make_chunk(cfg, body, k, rows, lambda: bar.update(1), executor, index), k * cfg.chunk + rows)
     finally:
         # On an interrupt the chunk in flight still completes (and is committed) before exiting.
         writer.close()

@@ -3,8 +3,10 @@
 Each trial draws a start posture and a reachable target (:func:`~biolab.control.start_random_reach`)
 from a stream no training set uses (``default_rng([EVAL_STREAM, seed])``; training chunks come
 from ``default_rng([seed, k])``), then runs, from the same initial state, the DNN controller
-(:class:`~biolab.control.NetworkPolicy` in a :class:`~biolab.control.MotorController`) and the
-teacher (:class:`~biolab.control.TeacherPolicy`, the same step pattern), each for ``settle``
+(:class:`~biolab.control.NetworkPolicy` in a :class:`~biolab.control.MotorController`), the
+teacher (:class:`~biolab.control.TeacherPolicy`, the same step pattern) and the teacher's desired
+activations executed as the DNNs' are (:class:`~biolab.control.DesiredPolicy`: what DNNs that
+imitated their labels exactly would do), each for ``settle``
 seconds in gravity with muscle dynamics. Reported per policy (a
 :class:`~biolab.control.ReachReport`): the distance to the target ``settle`` seconds after the
 start (median, 95th percentile), the share within the issue's bar, the arrival time (from which
@@ -72,7 +74,8 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     n, seed
         Trials and the seed of the evaluation's target stream.
     teacher
-        Also run the teacher on the same starts and targets.
+        Also run the teacher, and its desired activations as a policy (``"labels"``), on the same
+        starts and targets.
     body
         A :func:`~biolab.body.build_body` body to reuse.
     settle
@@ -90,11 +93,12 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     """
     import mujoco
     import torch
+    from threadpoolctl import threadpool_limits
     from tqdm.auto import tqdm
 
     from ..body import build_body
-    from ..control import (MotorController, MotorFeatures, NetworkPolicy, ReachReport, TeacherPolicy,
-                           motor_teacher, start_random_reach)
+    from ..control import (DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy, ReachReport,
+                           TeacherPolicy, motor_teacher, start_random_reach)
 
     attrs = voluntary.meta.get("dataset_attrs", {})
     trained = attrs.get("complex")
@@ -119,11 +123,13 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     steps = int(round(settle / m.opt.timestep))
     bar = BARS[complex]
     net = MotorController(m, features, NetworkPolicy(voluntary, reflex), duration)
-    tpol = TeacherPolicy(motor_teacher(body, complex))
+    tpol = TeacherPolicy(motor_teacher(body, complex, warm_start=True))
     tctl = MotorController(m, features, tpol, duration)
+    lctl = MotorController(m, features, DesiredPolicy(motor_teacher(body, complex, warm_start=True)), duration)
     reports = {"network": ReachReport(complex, bar=bar)}
     if teacher:
         reports["teacher"] = ReachReport(complex, bar=bar)
+        reports["labels"] = ReachReport(complex, bar=bar)
     rng = np.random.default_rng([EVAL_STREAM, int(seed)])
     if training_targets:
         chunks = -(-int(attrs["n"]) // int(attrs["chunk"]))
@@ -134,7 +140,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     targets, seconds = [], {k: 0.0 for k in reports}
     threads = torch.get_num_threads()
     # One sample per step: a single thread is fastest; more only contend (10x slower on 2 cores).
+    # The same for BLAS under the teacher's static optimisations.
     torch.set_num_threads(1)
+    blas = threadpool_limits(1, user_api="blas")
     try:
         for _ in tqdm(range(n), desc=f"eval motor {complex}", unit="trial", disable=not progress):
             if training_targets:
@@ -147,8 +155,12 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
                 mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
                 mujoco.mj_forward(m, d)
                 seconds["teacher"] += _run(body, tctl, target, steps, bar, reports["teacher"], tpol)
+                mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+                mujoco.mj_forward(m, d)
+                seconds["labels"] += _run(body, lctl, target, steps, bar, reports["labels"])
     finally:
         torch.set_num_threads(threads)
+        blas.restore_original_limits()
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
             "bar_m": bar, "settle_s": settle,
@@ -159,7 +171,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
 
 def markdown(result: dict) -> str:
     """The evaluation as a Markdown table, the policies side by side."""
-    cols = [k for k in ("network", "teacher") if k in result]
+    cols = [k for k in ("network", "labels", "teacher") if k in result]
     cm = lambda v: "–" if v is None else f"{100 * v:.1f} cm"  # noqa: E731
     rows = [("final error, median", lambda s: cm(s["final_error_median_m"])),
             ("final error, 95th pct", lambda s: cm(s["final_error_p95_m"])),
@@ -169,7 +181,8 @@ def markdown(result: dict) -> str:
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN", "teacher": "teacher"}
+    name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
+            "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
     lines = [f"{result['complex']}: {result['n']} {which}, error "
              f"{result['settle_s']:.1f} s after the start", "",

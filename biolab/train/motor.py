@@ -1,4 +1,4 @@
-"""Training a complex's motor DNNs: the ``biolab.motor/1`` reader and :func:`fit_motor`.
+"""Training a complex's motor DNNs: the ``biolab.motor/2`` reader and :func:`fit_motor`.
 
 A row of the store is a trial; it gives one training sample per control step. The chunk grid,
 the seeded validation split (whole trials: validation reaches are never trained on) and the
@@ -26,7 +26,7 @@ from ..errors import BiolabError
 from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
 from .dataset import ChunkedData
 
-FORMAT = "biolab.motor/1"
+FORMAT = "biolab.motor/2"
 PARTS = ("voluntary", "reflex")
 
 
@@ -142,7 +142,7 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, **kwargs) -> dict[str, 
     Parameters
     ----------
     dataset_dir
-        A ``biolab.motor/1`` dataset (``biolab synth motor``).
+        A ``biolab.motor/2`` dataset (``biolab synth motor``).
     out_dir
         The run folder: ``voluntary/`` and ``reflex/``, each a :func:`~biolab.train.fit` run
         (checkpoint, best ``model.pt``, log, plot); rerun to resume.

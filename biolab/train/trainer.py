@@ -66,7 +66,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     ----------
     dataset_dir
         A ``biolab.foveation/1`` zarr dataset (``biolab synth foveation``), a ``biolab.limb/1``
-        one (``biolab synth limb``) or a ``biolab.motor/1`` one (``biolab synth motor``).
+        one (``biolab synth limb``) or a ``biolab.motor/2`` one (``biolab synth motor``).
     out_dir
         Where the checkpoint, best model, log and plot go (see the module docstring).
     eye
