@@ -265,11 +265,12 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
 
 
 def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
-    import biolab.control as control
-    from biolab.data import motor
+    """Synthesis and evaluation draw reaches with draw_reach, which draws again (a leg's posture
+    draws often put the foot in the floor; evaluation used to stop there)."""
+    from biolab.control import draw_reach, evaluate
 
     calls = []
-    real = control.start_random_reach
+    real = evaluate.start_random_reach
 
     def flaky(body, group, rng, tone=None):
         calls.append(rng.uniform())          # consumes the stream like a failed draw
@@ -277,6 +278,6 @@ def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
             raise BiolabError("no posture clear of contacts in 100 draws")
         return real(body, group, rng, tone)
 
-    monkeypatch.setattr(control, "start_random_reach", flaky)
-    target = motor._draw(body, "left_arm", np.random.default_rng(5), None)
+    monkeypatch.setattr(evaluate, "start_random_reach", flaky)
+    target = draw_reach(body, "left_arm", np.random.default_rng(5), None)
     assert len(calls) == 2 and target.shape == (3,)

@@ -7,7 +7,7 @@ source of training data for the motor networks and the baseline they are compare
 muscles, every control step.
 """
 
-from .evaluate import ReachReport, reach_trials, start_random_reach
+from .evaluate import ReachReport, draw_reach, reach_trials, start_random_reach
 from .features import MotorFeatures
 from .head import HeadController, gaze_angles, gaze_direction, head_roll, max_head_moments, neck_posture
 from .head_trials import HeadTurnReport, head_turn_trials
@@ -20,6 +20,6 @@ from .workspace import sample_posture, satisfy_joint_equalities
 
 __all__ = ["Command", "HeadController", "HeadTurnReport", "gaze_angles", "gaze_direction", "head_roll",
            "head_turn_trials", "max_head_moments", "neck_posture", "MotorController", "MotorFeatures", "NetworkPolicy", "ReachReport", "TeacherPolicy",
-           "motor_teacher", "DesiredPolicy", "MOTOR_TONE", "start_random_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
+           "motor_teacher", "DesiredPolicy", "MOTOR_TONE", "start_random_reach", "draw_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
            "force_affine", "look_rotation", "moment_matrix", "muscle_actuators", "sample_posture", "satisfy_joint_equalities",
            "solve_activations"]

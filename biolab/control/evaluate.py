@@ -96,6 +96,22 @@ def start_random_reach(body, group: str, rng: np.random.Generator, tone: np.ndar
     return target
 
 
+def draw_reach(body, group: str, rng: np.random.Generator, tone: np.ndarray | None = None,
+               attempts: int = 10) -> np.ndarray:
+    """:func:`start_random_reach`, drawn again when a posture clear of contacts is not found (a
+    leg's whole range has many postures with the foot in the floor), up to ``attempts`` times;
+    the draws come from ``rng`` in order, so a stream of reaches stays a function of its seed.
+    The motor DNNs' data and their evaluation draw their reaches with it."""
+    from ..errors import BiolabError
+
+    for _ in range(attempts - 1):
+        try:
+            return start_random_reach(body, group, rng, tone)
+        except BiolabError:
+            pass
+    return start_random_reach(body, group, rng, tone)
+
+
 def reach_trials(body, group: str, n: int = 10, seed: int = 0, duration: float = REACH_DURATION_S,
                  settle: float = SETTLE_S, progress: bool = False) -> ReachReport:
     """Reach from random reachable postures to random reachable targets with the teacher.

@@ -205,26 +205,12 @@ class _Demonstrator:
         return executed + self.noise
 
 
-def _draw(body, complex: str, rng, tone, attempts: int = 10):
-    """:func:`~biolab.control.start_random_reach`, drawn again when a posture clear of contacts is not
-    found (a leg's whole range has many postures with the foot in the floor); the draws come from
-    ``rng`` in order, so a chunk stays a function of its seed."""
-    from ..control import start_random_reach
-
-    for _ in range(attempts - 1):
-        try:
-            return start_random_reach(body, complex, rng, tone)
-        except BiolabError:
-            pass
-    return start_random_reach(body, complex, rng, tone)
-
-
 def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None,
                executor=None, executor_index: int = -1) -> dict:
     """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default), driven by
     the teacher or by ``executor`` (a :class:`~biolab.control.NetworkPolicy`, recorded as
     ``executor_index``)."""
-    from ..control import MotorController, MotorFeatures, motor_teacher
+    from ..control import MotorController, MotorFeatures, draw_reach, motor_teacher
 
     rng = np.random.default_rng([cfg.seed, k])
     m, d = body.model, body.data
@@ -238,7 +224,7 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
     lo, hi = PUSH_N[cfg.complex]
     out = {name: [] for name in LAYOUT.arrays}
     for _ in range(cfg.chunk if rows is None else rows):
-        target = _draw(body, cfg.complex, rng, tone)
+        target = draw_reach(body, cfg.complex, rng, tone)
         sigma = rng.uniform(0.0, cfg.noise)
         pushed = rng.uniform() < cfg.push_share
         direction = rng.standard_normal(3)

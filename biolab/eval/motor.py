@@ -1,6 +1,6 @@
 """Closed-loop evaluation of a complex's motor DNNs against their teacher, on unseen targets.
 
-Each trial draws a start posture and a reachable target (:func:`~biolab.control.start_random_reach`)
+Each trial draws a start posture and a reachable target (:func:`~biolab.control.draw_reach`)
 from a stream no training set uses (``default_rng([EVAL_STREAM, seed])``; training chunks come
 from ``default_rng([seed, k])``), then runs, from the same initial state, the DNN controller
 (:class:`~biolab.control.NetworkPolicy` in a :class:`~biolab.control.MotorController`), the
@@ -98,7 +98,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
 
     from ..body import build_body
     from ..control import (DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy, ReachReport,
-                           TeacherPolicy, motor_teacher, start_random_reach)
+                           TeacherPolicy, draw_reach, motor_teacher)
 
     attrs = voluntary.meta.get("dataset_attrs", {})
     trained = attrs.get("complex")
@@ -147,7 +147,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         for _ in tqdm(range(n), desc=f"eval motor {complex}", unit="trial", disable=not progress):
             if training_targets:
                 rng = np.random.default_rng([int(attrs["seeds"]["data"]), len(targets)])
-            target = start_random_reach(body, complex, rng, tone)
+            target = draw_reach(body, complex, rng, tone)
             targets.append(target.tolist())
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
             seconds["network"] += _run(body, net, target, steps, bar, reports["network"])
