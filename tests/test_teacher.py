@@ -298,3 +298,35 @@ def test_teacher_rejects_bad_input(arm, data):
     teacher = Teacher(arm, acts, np.arange(arm.njnt), "hand")
     with pytest.raises(BiolabError, match="3 finite numbers"):
         teacher.command(data, [0.0, np.nan, 1.0])
+
+
+def test_demand_is_the_problem_the_teacher_solves(arm, data):
+    # The residual factor rebuilds the static optimisation from the demand alone: SciPy's BVLS on
+    # ‖C a − d‖² + w ‖a − a_rest‖² finds the teacher's desired activations, and the teacher's
+    # own residual (one-sided limit forces) is never below the factor's (free-sign forces).
+    from scipy.optimize import lsq_linear
+
+    acts = muscle_actuators(arm)
+    rng = np.random.default_rng(3)
+    checked = {"no limits": 0, "limits": 0}
+    for _ in range(6):
+        sample_posture(arm, data, np.arange(arm.njnt), rng)
+        data.qvel[:] = 0.2 * rng.standard_normal(arm.nv)
+        mujoco.mj_forward(arm, data)
+        teacher = Teacher(arm, acts, np.arange(arm.njnt), "hand", rest_activation=0.25)
+        target = data.site_xpos[arm.site("hand").id] + rng.uniform(-0.1, 0.1, 3)
+        dem = teacher.demand(data, target)
+        cmd = teacher.command(data, target, desired=True)
+        np.testing.assert_array_equal(dem.torque, cmd.solution.torque)
+        C, d = dem.residual_factor()
+        own = np.linalg.norm(np.linalg.inv(np.linalg.cholesky(dem.inertia)) @ cmd.solution.residual) ** 2
+        assert np.sum((C @ cmd.solution.activation - d) ** 2) <= own * (1 + 1e-3) + 1e-9
+        if dem.limits.shape[0]:
+            checked["limits"] += 1
+            continue
+        w = np.sqrt(teacher.effort_weight)
+        oracle = lsq_linear(np.vstack([C, w * np.eye(len(acts))]),
+                            np.concatenate([d, np.full(len(acts), w * 0.25)]), bounds=(0, 1), method="bvls").x
+        np.testing.assert_allclose(oracle, cmd.desired, atol=2e-3)
+        checked["no limits"] += 1
+    assert checked["no limits"] >= 2, checked

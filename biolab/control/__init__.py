@@ -15,10 +15,10 @@ from .policy import MOTOR_TONE, DesiredPolicy, MotorController, NetworkPolicy, T
 from .muscles import (activation_bounds, ctrl_for_activation, force_affine, moment_matrix,
                       muscle_actuators)
 from .static_opt import Solution, solve_activations
-from .teacher import Command, MinimumJerk, Teacher, look_rotation
+from .teacher import Command, Demand, MinimumJerk, Teacher, look_rotation
 from .workspace import sample_posture, satisfy_joint_equalities
 
-__all__ = ["Command", "HeadController", "HeadTurnReport", "gaze_angles", "gaze_direction", "head_roll",
+__all__ = ["Command", "Demand", "HeadController", "HeadTurnReport", "gaze_angles", "gaze_direction", "head_roll",
            "head_turn_trials", "max_head_moments", "neck_posture", "MotorController", "MotorFeatures", "NetworkPolicy", "ReachReport", "TeacherPolicy",
            "motor_teacher", "DesiredPolicy", "MOTOR_TONE", "start_random_reach", "draw_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
            "force_affine", "look_rotation", "moment_matrix", "muscle_actuators", "sample_posture", "satisfy_joint_equalities",

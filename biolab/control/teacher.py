@@ -69,6 +69,70 @@ class Command:
     desired: np.ndarray | None = None
 
 
+@dataclass(frozen=True)
+class Demand:
+    """What one complex's muscles must produce at one state: the static optimisation's problem.
+
+    Stages 1-3 of the teacher (:meth:`Teacher.demand`); :meth:`Teacher.command` solves it. It is
+    also what a network that replaces the static optimisation needs: ``torque`` is computed (task
+    law, projection, inverse dynamics) and :meth:`residual_factor` scores any activations the way
+    the static optimisation does.
+
+    Attributes
+    ----------
+    torque : numpy.ndarray
+        ``(d,)`` generalized forces the activations must produce, ``τ`` of the inverse dynamics
+        minus what the muscles' passive forces already give (N·m or N).
+    effect : numpy.ndarray
+        ``(m, d)`` generalized force per unit activation of each muscle (moment arm × gain).
+    constraints : numpy.ndarray
+        ``(c, d)`` Jacobian of the equality constraints within the complex (free forces).
+    limits : numpy.ndarray
+        ``(l, d)`` Jacobian of the joint limits the motion presses against (forces ≥ 0).
+    inertia : numpy.ndarray
+        ``(d, d)`` the complex's joint-space inertia; the residual is weighted by its inverse.
+    lower, upper : numpy.ndarray
+        ``(m,)`` the activations activation dynamics can reach in one step.
+    qacc, error : numpy.ndarray
+        The desired accelerations and the task error (:class:`Command`).
+    """
+
+    torque: np.ndarray
+    effect: np.ndarray
+    constraints: np.ndarray
+    limits: np.ndarray
+    inertia: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    qacc: np.ndarray
+    error: np.ndarray
+
+    def residual_factor(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(C, d)`` with ``‖C a − d‖²`` the static optimisation's residual term for activations ``a``.
+
+        The residual ``r = effectᵀ a + Rᵀ λ − torque`` is weighted as :meth:`Teacher.command`
+        weighs it, ``‖L⁻¹ r‖²`` with ``inertia = L Lᵀ``, and minimised over the forces ``λ`` along
+        the rows ``R`` of ``constraints`` and ``limits``: what is left is ``‖Nᵀ L⁻¹ r₀‖²`` with
+        ``r₀ = effectᵀ a − torque`` and ``N`` an orthonormal basis of what ``L⁻¹ Rᵀ`` does not
+        span. So ``C = Nᵀ L⁻¹ effectᵀ`` and ``d = Nᵀ L⁻¹ torque``, padded with zero rows to
+        ``(dofs, muscles)`` and ``(dofs,)``. The forces are exact, not damped: a light phantom
+        body's row has a huge inverse inertia, and relative damping of it changed this residual
+        five-fold on myo_sim's arm. The limit forces are free in sign here; the static
+        optimisation keeps them ≥ 0, so for its activations this residual is at most its own.
+        """
+        Li = np.linalg.inv(np.linalg.cholesky(self.inertia))
+        dofs = Li.shape[0]
+        N = np.eye(dofs)
+        B = Li @ np.vstack([self.constraints, self.limits]).T
+        if B.shape[1]:
+            U, sv, _ = np.linalg.svd(B)
+            rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size and sv[0] > 0 else 0
+            N = U[:, rank:]
+        pad = np.zeros((dofs - N.shape[1], dofs))
+        T = np.vstack([N.T, pad]) @ Li
+        return T @ self.effect.T, T @ self.torque
+
+
 class MinimumJerk:
     """The minimum-jerk path from ``start`` to ``goal`` in ``duration`` seconds (Flash & Hogan 1985).
 
@@ -251,6 +315,29 @@ class Teacher:
         desired
             Also solve without the activation-dynamics bounds (``Command.desired``; twice the cost).
         """
+        dem = self.demand(data, target, velocity, acceleration)
+        weight = np.linalg.inv(np.linalg.cholesky(dem.inertia))
+
+        # Only limits held (not left) can push back: complementarity of the limit forces.
+        def solve(lo, hi, start=None):
+            return solve_activations(dem.effect, dem.torque, lo, hi, dem.constraints, self.effort_weight,
+                                     J_limit=dem.limits, residual_weight=weight,
+                                     rest_activation=self.rest_activation, start=start)
+
+        sol = solve(dem.lower, dem.upper, self._last if self.warm_start else None)
+        self._last = sol
+        ctrl = ctrl_for_activation(self.model, data, self.actuators, sol.activation)
+        free = None
+        if desired:
+            unbounded = solve(np.zeros_like(dem.lower), np.ones_like(dem.upper), self._last_free if self.warm_start else None)
+            self._last_free, free = unbounded, unbounded.activation
+        return Command(ctrl, sol, dem.qacc, dem.error, free)
+
+    def demand(self, data: mujoco.MjData, target, velocity=None, acceleration=None) -> Demand:
+        """Stages 1-3 for the state in ``data``: the static optimisation's problem (:class:`Demand`).
+
+        The arguments are those of :meth:`command`, which solves what this returns.
+        """
         m, D = self.model, self.dofs
         error, jac, jac_dot = self._task(data, target)
         v_ref = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
@@ -276,21 +363,7 @@ class Teacher:
         gain, bias = force_affine(m, data, self.actuators)
         moments = moment_matrix(m, data)[np.ix_(self.actuators, D)]
         lower, upper = activation_bounds(m, data, self.actuators)
-        # Only limits held (not left) can push back: complementarity of the limit forces.
-        def solve(lo, hi, start=None):
-            return solve_activations(moments * gain[:, None], tau - moments.T @ bias, lo, hi,
-                                     J_eq, self.effort_weight, J_limit=into,
-                                     residual_weight=np.linalg.inv(np.linalg.cholesky(M_D)),
-                                     rest_activation=self.rest_activation, start=start)
-
-        sol = solve(lower, upper, self._last if self.warm_start else None)
-        self._last = sol
-        ctrl = ctrl_for_activation(m, data, self.actuators, sol.activation)
-        free = None
-        if desired:
-            unbounded = solve(np.zeros_like(lower), np.ones_like(upper), self._last_free if self.warm_start else None)
-            self._last_free, free = unbounded, unbounded.activation
-        return Command(ctrl, sol, qacc, error, free)
+        return Demand(tau - moments.T @ bias, moments * gain[:, None], J_eq, into, M_D, lower, upper, qacc, error)
 
     # -- pieces -----------------------------------------------------------------------------
     def _task(self, data, target) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
