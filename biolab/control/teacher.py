@@ -126,7 +126,7 @@ class Demand:
         B = Li @ np.vstack([self.constraints, self.limits]).T
         if B.shape[1]:
             U, sv, _ = np.linalg.svd(B)
-            rank = int(np.sum(sv > 1e-10 * sv[0])) if sv.size and sv[0] > 0 else 0
+            rank = int(np.sum(sv > 1e-10 * sv[0])) if sv[0] > 0 else 0
             N = U[:, rank:]
         pad = np.zeros((dofs - N.shape[1], dofs))
         T = np.vstack([N.T, pad]) @ Li
