@@ -69,9 +69,11 @@ def test_dataset_contents(dataset):
     a = _arrays(dataset)
     attrs = dict(zarr.open_group(str(dataset)).attrs)
     f = attrs["features"]
-    assert attrs["format"] == "biolab.motor/2" and attrs["n"] == 3
+    assert attrs["format"] == "biolab.motor/3" and attrs["n"] == 3
     assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126)
     assert a["delta"].shape == a["desired"].shape == (3, 80, 63)
+    assert f["dofs"] == 38 and f["factor_every"] == 2 and f["factor_steps"] == 40
+    assert a["torque"].shape == (3, 40, 38) and a["factor"].shape == (3, 40, 38, 64)
     assert a["desired"].min() >= -1e-6 and a["desired"].max() <= 1 + 1e-6
     assert f["hold_step"] == 50
     # The discrepancy at step 0 is zero (the plan starts at the effector) and the activations column
@@ -85,6 +87,71 @@ def test_dataset_contents(dataset):
     gap = act[:, 1:] - (act[:, :-1] + a["delta"][:, :-1])
     assert 0 < np.abs(gap).mean() < 0.05
     assert np.all(np.linalg.norm(a["push"], axis=1) >= 5.0)       # push_share = 1
+
+
+def _objective_gradient(factor, a, w, rest):
+    C, d = factor[..., :-1].astype(np.float64), factor[..., -1].astype(np.float64)
+    return 2 * np.einsum("...ji,...j->...i", C, np.einsum("...ij,...j->...i", C, a) - d) + 2 * w * (a - rest)
+
+
+def test_recorded_problem_is_the_one_the_labels_solve(dataset):
+    """The labels (the teacher's desired activations) minimise the recorded objective
+    ``‖C a − d‖² + w ‖a − a_rest‖²`` over [0, 1]: its projected gradient vanishes at them. The
+    same check against the next step's labels fails by orders of magnitude, so the factor is
+    recorded at the step it belongs to."""
+    a, attrs = _arrays(dataset), dict(zarr.open_group(str(dataset)).attrs)
+    w, rest = attrs["teacher_effort_weight"], attrs["teacher_tone"]
+    assert (w, rest) == (1e-4, MOTOR_TONE)
+    factor, labels = a["factor"], a["desired"][:, ::2].astype(np.float64)
+
+    def kkt(y, f):
+        g = _objective_gradient(f, y, w, rest)
+        g = np.where(((y <= 1e-6) & (g > 0)) | ((y >= 1 - 1e-6) & (g < 0)), 0.0, g)   # a bound holds it
+        scale = np.linalg.norm(_objective_gradient(f, np.full_like(y, rest), w, rest), axis=-1)
+        return np.linalg.norm(g, axis=-1) / scale
+
+    here, next_step = kkt(labels[:, :-1], factor[:, :-1]), kkt(labels[:, 1:], factor[:, :-1])
+    assert np.median(here) < 1e-5 and np.percentile(here, 90) < 1e-3, (np.median(here), np.percentile(here, 90))
+    assert np.median(next_step) > 1e-2
+    # d is the torque in the factor's metric: a zero torque would make d zero.
+    assert np.abs(a["torque"]).max() > 0.1 and np.all(np.isfinite(factor))
+
+
+def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
+    """Trained on the objective alone (no labels), the coordination DNN's activations, in (0, 1),
+    come to score far better on the steps it is trained on than the constant tone. (Two short
+    training trials are too few to generalise to the third, so the best model by validation is
+    an early one: the README measures generalisation at scale.)"""
+    import torch
+
+    path = fit(dataset, tmp_path / "c", eye="coordination", net={"hidden": [64, 64]}, epochs=40, batch=20,
+               val_fraction=0.34, patience=40, lr=3e-3, progress=False)
+    model = load_model(path)
+    assert model.bounded and model.meta["eye"] == "coordination"
+    data = MotorData(dataset, "coordination")
+    split = data.split(0, 0.34)
+    x, y, f = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
+    assert x.shape == (80, 114) and y.shape == (80, 63) and f.shape == (80, 38, 64)
+    with torch.no_grad():
+        a = model(torch.from_numpy(x))
+    assert 0 < a.min() and a.max() < 1
+    score = lambda act: float(data.objective(act, None, torch.from_numpy(f)).mean())   # noqa: E731
+    tone, teacher = score(torch.full_like(a, MOTOR_TONE)), score(torch.from_numpy(y))
+    log = read_log(tmp_path / "c" / "log.csv")
+    assert teacher < log[-1]["train_loss"] < 0.3 * tone < log[0]["train_loss"], (teacher, log[-1]["train_loss"], tone)
+    assert abs(model.meta["best"]["val_mse"] - min(r["val_mse"] for r in log)) < 1e-9
+    with pytest.raises(BiolabError, match="no label knee"):
+        fit(dataset, tmp_path / "k", eye="coordination", label_knee=0.1, epochs=1, val_fraction=0.34, progress=False)
+
+
+def test_an_older_format_is_refused_with_the_command_that_makes_a_new_one(dataset, tmp_path):
+    import shutil
+
+    old = tmp_path / "old"
+    shutil.copytree(dataset, old)
+    zarr.open_group(str(old)).attrs["format"] = "biolab.motor/2"
+    with pytest.raises(BiolabError, match=r"expected 'biolab.motor/3'; make one with `biolab synth motor"):
+        fit(old, tmp_path / "run", eye="coordination", epochs=1, progress=False)
 
 
 def test_resume_and_extend_equal_one_run(body, dataset, tmp_path):
@@ -250,17 +317,26 @@ def test_dagger_chunks_are_driven_by_the_network_and_labelled_by_the_teacher(bod
 
 
 def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
-    fit_motor(dataset, tmp_path / "run", epochs=1, batch=64, val_fraction=0.34, progress=False, net={"hidden": [16]})
+    fit_motor(dataset, tmp_path / "run", epochs=1, batch=64, val_fraction=0.34, progress=False, net={"hidden": [16]},
+              coordination=True)
     assert main(["eval", "motor", str(tmp_path / "run"), "--n", "1", "-o", str(tmp_path / "ev")]) == 0
     out = capsys.readouterr().out
     assert "| final error, median |" in out and "voluntary + reflex DNNs" in out and "teacher" in out
+    assert "coordination DNN" in out
     import json
 
     res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
-    assert res["network"]["trials"] == res["teacher"]["trials"] == res["labels"]["trials"] == 1
+    assert res["policies"] == ["network", "coordination", "teacher", "labels"]
+    assert all(res[k]["trials"] == 1 for k in res["policies"])
     assert "the labels executed" in out
     assert res["teacher"]["relative_residual_median"] is not None and res["network"]["relative_residual_median"] is None
     assert main(["eval", "motor", str(tmp_path / "run" / "reflex" / "model.pt"), "--n", "1"]) == 2
+    # The coordination DNN alone is a controller of its own; two of a kind are refused.
+    coordination = str(tmp_path / "run" / "coordination" / "model.pt")
+    assert main(["eval", "motor", coordination, "--n", "1", "--no-teacher", "-o", str(tmp_path / "ev1")]) == 0
+    assert json.loads((tmp_path / "ev1" / "motor_eval.json").read_text())["policies"] == ["coordination"]
+    assert main(["eval", "motor", coordination, coordination, "--n", "1"]) == 2
+    assert "two coordination models" in capsys.readouterr().err
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2
 
 

@@ -226,7 +226,7 @@ def test_front_and_knee_travel_in_the_model_file_and_guard_resume(small, tmp_pat
     path = fit(small, tmp_path / "run", net=TINY_NET, epochs=3, batch=32, lr=3e-3, lr_decay=0,
                progress=False, front="red_on", label_knee=2.0)
     model = load_model(path)
-    assert model.scaling == {"front": "red_on", "knee": 2.0}
+    assert model.scaling == {"front": "red_on", "knee": 2.0, "bounded": False}
     assert model.net.config["in_features"] == 8                   # 24 RGB values → 8 opponents
     data = FoveationData(small)
     split = data.split(0)

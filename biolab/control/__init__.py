@@ -11,7 +11,7 @@ from .evaluate import ReachReport, draw_reach, reach_trials, start_random_reach
 from .features import MotorFeatures
 from .head import HeadController, gaze_angles, gaze_direction, head_roll, max_head_moments, neck_posture
 from .head_trials import HeadTurnReport, head_turn_trials
-from .policy import MOTOR_TONE, DesiredPolicy, MotorController, NetworkPolicy, TeacherPolicy, motor_teacher
+from .policy import MOTOR_TONE, CoordinationPolicy, DesiredPolicy, MotorController, NetworkPolicy, TeacherPolicy, motor_teacher
 from .muscles import (activation_bounds, ctrl_for_activation, force_affine, moment_matrix,
                       muscle_actuators)
 from .static_opt import Solution, solve_activations
@@ -19,7 +19,7 @@ from .teacher import Command, Demand, MinimumJerk, Teacher, look_rotation
 from .workspace import sample_posture, satisfy_joint_equalities
 
 __all__ = ["Command", "Demand", "HeadController", "HeadTurnReport", "gaze_angles", "gaze_direction", "head_roll",
-           "head_turn_trials", "max_head_moments", "neck_posture", "MotorController", "MotorFeatures", "NetworkPolicy", "ReachReport", "TeacherPolicy",
+           "head_turn_trials", "max_head_moments", "neck_posture", "CoordinationPolicy", "MotorController", "MotorFeatures", "NetworkPolicy", "ReachReport", "TeacherPolicy",
            "motor_teacher", "DesiredPolicy", "MOTOR_TONE", "start_random_reach", "draw_reach", "reach_trials", "MinimumJerk", "Solution", "Teacher", "activation_bounds", "ctrl_for_activation",
            "force_affine", "look_rotation", "moment_matrix", "muscle_actuators", "sample_posture", "satisfy_joint_equalities",
            "solve_activations"]

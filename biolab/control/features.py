@@ -42,6 +42,13 @@ The teacher of the labels co-contracts (:data:`~biolab.control.policy.MOTOR_TONE
 effort its desired activations, approached at the rate of activation dynamics, end a reach 5 cm
 off where the teacher ends 0.4 cm off; with the floor, 0.9 cm (``biolab eval motor`` runs the
 labels as a policy beside the DNNs).
+
+Coordination DNN input (``MotorFeatures.coordination``): ``q``, ``q̇`` as above, then ``τ``, the
+generalized forces (N·m) the muscles must add at this state, per joint: the teacher's stages 1-3
+(task law, projection, inverse dynamics; ``Demand.torque``), computed, not learnt. It replaces
+only the static optimisation, a muscle coordination network in the manner of Lee, Park, Lee &
+Lee 2019 ("Scalable muscle-actuated human simulation and control", SIGGRAPH), and is trained on
+the optimisation's own objective (:mod:`biolab.train.motor`), not on its activations.
 """
 
 from __future__ import annotations
@@ -97,6 +104,11 @@ class MotorFeatures:
         return 9 + 2 * len(self.joints)
 
     @property
+    def coordination_inputs(self) -> int:
+        """Inputs of the coordination DNN (:meth:`coordination`)."""
+        return 3 * len(self.joints)
+
+    @property
     def reflex_size(self) -> int:
         return 2 * self.muscles
 
@@ -114,6 +126,11 @@ class MotorFeatures:
         x, v = self.effector(data)
         return np.concatenate([x_ref - x, v_ref - v, a_ref, data.qpos[self.qadr], data.qvel[self.dofs],
                                data.act[self.actadr]])
+
+    def coordination(self, data: mujoco.MjData, torque: np.ndarray) -> np.ndarray:
+        """The coordination DNN's input: joint angles, velocities and the generalized forces the
+        muscles must add (``Demand.torque``, one per joint; module docstring)."""
+        return np.concatenate([data.qpos[self.qadr], data.qvel[self.dofs], torque])
 
     def lengths(self, data: mujoco.MjData) -> np.ndarray:
         """The muscles' actuator lengths (the reference a hold latches)."""

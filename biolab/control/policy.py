@@ -13,7 +13,9 @@ with a *policy* that returns activation changes ``Δa``:
 activation minus the current one), so the controller with it retraces the teacher exactly;
 :class:`DesiredPolicy` executes the teacher's desired activations, the DNNs' labels;
 :class:`NetworkPolicy` runs the voluntary DNN, plus the reflex DNN once the plan has ended and the
-complex holds the target.
+complex holds the target; :class:`CoordinationPolicy` computes the teacher's demand (task law,
+projection, inverse dynamics) and lets the coordination DNN choose the activations that meet it,
+in place of the static optimisation.
 """
 
 from __future__ import annotations
@@ -112,6 +114,40 @@ class NetworkPolicy:
             if self.reflex is not None and controller.held is not None:
                 r = torch.from_numpy(f.reflex(data, controller.held).astype(np.float32))[None]
                 a = a + self.reflex(r)[0].double().numpy()
+        return a - data.act[f.actadr]
+
+
+class CoordinationPolicy:
+    """The coordination DNN in place of the teacher's static optimisation (:mod:`biolab.train.motor`).
+
+    Each step computes the teacher's stages 1-3 (:meth:`~biolab.control.Teacher.demand`: the
+    torque the muscles must add) and feeds the state and that torque to the network, whose
+    activations are the desired ones; the controller approaches them as fast as activation
+    dynamics allow, as it does the voluntary DNN's.
+
+    Parameters
+    ----------
+    model
+        A loaded coordination model (:func:`biolab.train.load_model`).
+    teacher
+        The teacher whose demand it meets (:func:`motor_teacher` of the complex).
+    """
+
+    def __init__(self, model, teacher: Teacher):
+        import torch
+
+        self.model, self.teacher, self._torch = model, teacher, torch
+        self.last = None     # the last Demand
+
+    def reset(self) -> None:
+        self.last = None
+
+    def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
+        torch, f = self._torch, controller.features
+        self.last = self.teacher.demand(data, *reference)
+        with torch.no_grad():
+            x = torch.from_numpy(f.coordination(data, self.last.torque).astype(np.float32))[None]
+            a = self.model(x)[0].double().numpy()
         return a - data.act[f.actadr]
 
 

@@ -60,6 +60,8 @@ class Command:
         ``solution.activation``, which a rate limit often pins to the current activation (a
         record of the past), it is a function of the state and the task alone (the problem is
         strictly convex): what the motor DNNs learn.
+    demand : Demand or None
+        The problem this step solved (:meth:`Teacher.demand`), for callers that record it.
     """
 
     ctrl: np.ndarray
@@ -67,6 +69,7 @@ class Command:
     qacc: np.ndarray
     error: np.ndarray
     desired: np.ndarray | None = None
+    demand: "Demand | None" = None
 
 
 @dataclass(frozen=True)
@@ -331,7 +334,7 @@ class Teacher:
         if desired:
             unbounded = solve(np.zeros_like(dem.lower), np.ones_like(dem.upper), self._last_free if self.warm_start else None)
             self._last_free, free = unbounded, unbounded.activation
-        return Command(ctrl, sol, dem.qacc, dem.error, free)
+        return Command(ctrl, sol, dem.qacc, dem.error, free, dem)
 
     def demand(self, data: mujoco.MjData, target, velocity=None, acceleration=None) -> Demand:
         """Stages 1-3 for the state in ``data``: the static optimisation's problem (:class:`Demand`).

@@ -24,7 +24,7 @@ a force pulse on the effector's body during the hold (random direction, magnitud
 ``push_n`` newtons, :data:`PUSH_S` long) makes the muscles stretch: those are the reflex DNN's
 informative samples.
 
-Format ``biolab.motor/2`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
+Format ``biolab.motor/3`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
 --------------------------------------------------------------------------------------------
 ``voluntary``  (n, S, Fv) float32 voluntary state per step (S = settle / timestep steps): the
                 voluntary DNN's inputs, then the current activations (:mod:`biolab.control.features`)
@@ -38,9 +38,16 @@ Format ``biolab.motor/2`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``push``       (n, 3)     the pulse's force (N), zero when none
 ``push_time``  (n,)       its start, seconds after the reach's start
 ``executor``   (n,)       who drove the trial: -1 the teacher, i ≥ 0 ``attrs["executors"][i]``
+``torque``     (n, K, D)  float32 at every :data:`FACTOR_EVERY`-th step (K of them), the generalized
+                forces the muscles must add (``Demand.torque``, N·m), one per joint of the complex
+``factor``     (n, K, D, M+1) float32 at the same steps, ``[C | d]`` of ``Demand.residual_factor``:
+                ``‖C a − d‖²`` is the static optimisation's residual term for any activations
+                ``a``, what the coordination DNN is trained on (:mod:`biolab.train.motor`)
 
-attrs: ``complex``, ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
-"hold_step": H}``; the hold starts at step H), the rollout settings, ``teacher_tone``, ``seeds``,
+attrs: ``complex``, ``teacher_tone`` and ``teacher_effort_weight`` (the static optimisation's
+``a_rest`` and ``w``), ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
+"hold_step": H, "dofs": D, "factor_every": E, "factor_steps": K}``; the hold starts at step H;
+``torque`` and ``factor`` hold steps 0, E, 2E, …), the rollout settings, ``seeds``,
 ``executors`` (the voluntary models that drove chunks: file and sha256) and
 ``feature_definition``. Chunk ``k``'s trials come from ``numpy.random.default_rng([seed, k])``
 and the chunk's executor alone, so a resumed run equals an uninterrupted one byte for byte, and
@@ -64,6 +71,11 @@ from . import store
 #: neck's orientation targets need their own (README, motor networks).
 COMPLEXES = LIMBS
 DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
+#: Steps between recorded static optimisation problems (``torque``, ``factor``). Consecutive
+#: 2 ms steps pose nearly the same problem, and each costs (D, M+1) floats, 10 KB on the arm:
+#: every 2nd step halves the store (2.4 MB per arm trial before compression); the coordination
+#: DNN's measured results (README) used every 2nd step.
+FACTOR_EVERY = 2
 NOISE_TAU_S = 0.05
 PUSH_S = 0.04
 #: Defaults of the rollouts; pulse magnitudes per limb (a leg is heavier than an arm).
@@ -71,7 +83,7 @@ DEFAULTS = dict(noise=0.02, push_share=0.5)
 PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
 
 LAYOUT = store.Layout(
-    format="biolab.motor/2",
+    format="biolab.motor/3",
     arrays={
         "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
         "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
@@ -84,9 +96,11 @@ LAYOUT = store.Layout(
         "push": (lambda f: (3,), "float32"),
         "push_time": (lambda f: (), "float32"),
         "executor": (lambda f: (), "int16"),
+        "torque": (lambda f: (f["factor_steps"], f["dofs"]), "float32"),
+        "factor": (lambda f: (f["factor_steps"], f["dofs"], f["muscles"] + 1), "float32"),
     },
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
-              "teacher_tone", "noise", "push_share", "push_n", "body"),
+              "teacher_tone", "teacher_effort_weight", "noise", "push_share", "push_n", "body"),
     make="biolab synth motor --complex left_arm --n N -o",
 )
 
@@ -148,6 +162,7 @@ class MotorSynthConfig:
     def attrs(self, body) -> dict:
         from ..control import MotorFeatures
         from ..control.policy import MOTOR_TONE
+        from ..control.static_opt import EFFORT_WEIGHT
         from ..control.features import __doc__ as definition
 
         f = MotorFeatures.of(body, self.complex)
@@ -155,9 +170,11 @@ class MotorSynthConfig:
         steps = int(round(self.settle / dt))
         return {"format": LAYOUT.format, "complex": self.complex, "chunk": self.chunk,
                 "features": {"voluntary": f.voluntary_size, "reflex": f.reflex_size, "muscles": f.muscles,
-                             "steps": steps, "hold_step": int(np.ceil(self.duration / dt - 1e-9))},
+                             "steps": steps, "hold_step": int(np.ceil(self.duration / dt - 1e-9)),
+                             "dofs": len(f.dofs), "factor_every": FACTOR_EVERY,
+                             "factor_steps": -(-steps // FACTOR_EVERY)},
                 "seeds": {"data": self.seed}, "duration_s": self.duration, "settle_s": self.settle,
-                "timestep": dt, "teacher_tone": MOTOR_TONE, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
+                "timestep": dt, "teacher_tone": MOTOR_TONE, "teacher_effort_weight": EFFORT_WEIGHT, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
                 "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
                 "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
                 "muscles": body.group(self.complex).muscle_names(body.model),
@@ -191,7 +208,14 @@ class _Demonstrator:
                          "reflex": np.empty((self.steps, f.reflex_size), np.float32),
                          "delta": np.empty((self.steps, f.muscles), np.float32),
                          "desired": np.empty((self.steps, f.muscles), np.float32)}
+            K = -(-self.steps // FACTOR_EVERY)
+            self.rows["torque"] = np.empty((K, len(f.dofs)), np.float32)
+            self.rows["factor"] = np.empty((K, len(f.dofs), f.muscles + 1), np.float32)
         cmd = self.teacher.command(data, *reference, desired=True)
+        if k % FACTOR_EVERY == 0:
+            C, d = cmd.demand.residual_factor()
+            self.rows["torque"][k // FACTOR_EVERY] = cmd.demand.torque
+            self.rows["factor"][k // FACTOR_EVERY] = np.concatenate([C, d[:, None]], axis=1)
         delta = cmd.solution.activation - data.act[f.actadr]
         self.rows["voluntary"][k] = f.voluntary(data, reference)
         self.rows["reflex"][k] = f.reflex(data, controller.held)

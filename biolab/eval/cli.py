@@ -25,7 +25,8 @@ def cmd_eval_foveation(args) -> None:
 
 
 def _motor_models(paths) -> tuple:
-    """The voluntary and (optional) reflex models among model files and ``train motor`` run folders."""
+    """The voluntary, reflex and coordination models (each optional, but a voluntary or a
+    coordination one) among model files and ``train motor`` run folders."""
     from pathlib import Path
 
     from ..errors import BiolabError
@@ -34,30 +35,34 @@ def _motor_models(paths) -> tuple:
     files = []
     for p in map(Path, paths):
         if p.is_dir():
-            files += [f for f in (p / "voluntary" / "model.pt", p / "reflex" / "model.pt") if f.is_file()]
-            if not (p / "voluntary" / "model.pt").is_file():
-                raise BiolabError(f"{p} holds no voluntary/model.pt; give a `biolab train motor` run folder or model files")
+            found = [p / part / "model.pt" for part in ("voluntary", "reflex", "coordination")]
+            files += [f for f in found if f.is_file()]
+            if not (found[0].is_file() or found[2].is_file()):
+                raise BiolabError(f"{p} holds no voluntary/model.pt or coordination/model.pt; give a "
+                                  "`biolab train motor` run folder or model files")
         else:
             files.append(p)
     models = {}
     for f in files:
         model = load_model(f)
         part = model.meta.get("eye")
-        if part not in ("voluntary", "reflex"):
+        if part not in ("voluntary", "reflex", "coordination"):
             raise BiolabError(f"{f} is not a motor DNN (it was trained for {part!r})")
         if part in models:
-            raise BiolabError(f"two {part} models given; give one voluntary and at most one reflex model")
+            raise BiolabError(f"two {part} models given; give at most one of each kind")
         models[part] = model
-    if "voluntary" not in models:
+    if "reflex" in models and "voluntary" not in models:
         raise BiolabError("no voluntary model given; the reflex DNN only adjusts the voluntary one")
-    return models["voluntary"], models.get("reflex")
+    if not models:
+        raise BiolabError("no motor model given; give a `biolab train motor` run folder or model files")
+    return models.get("voluntary"), models.get("reflex"), models.get("coordination")
 
 
 def cmd_eval_motor(args) -> None:
     from .motor import evaluate_motor, markdown, save
 
-    voluntary, reflex = _motor_models(args.model)
-    result = evaluate_motor(voluntary, reflex, complex=args.complex, n=args.n, seed=args.seed,
+    voluntary, reflex, coordination = _motor_models(args.model)
+    result = evaluate_motor(voluntary, reflex, coordination=coordination, complex=args.complex, n=args.n, seed=args.seed,
                             teacher=not args.no_teacher, training_targets=args.training_targets)
     save(result, args.output)
     print(markdown(result))
@@ -98,7 +103,7 @@ def add_commands(sub) -> None:
 
     p = ev.add_parser("motor", help="closed-loop reaches to unseen targets, motor DNNs vs the teacher")
     p.add_argument("model", metavar="MODEL", nargs="+",
-                   help="a `biolab train motor` run folder, or its voluntary (and reflex) model.pt files")
+                   help="a `biolab train motor` run folder, or its voluntary, reflex, coordination model.pt files")
     p.add_argument("--complex", choices=tuple(BARS), help="the limb (default: the models')")
     p.add_argument("--n", type=int, default=MOTOR_N, help=f"targets (default {MOTOR_N})")
     p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")

@@ -6,7 +6,8 @@ from ``default_rng([seed, k])``), then runs, from the same initial state, the DN
 (:class:`~biolab.control.NetworkPolicy` in a :class:`~biolab.control.MotorController`), the
 teacher (:class:`~biolab.control.TeacherPolicy`, the same step pattern) and the teacher's desired
 activations executed as the DNNs' are (:class:`~biolab.control.DesiredPolicy`: what DNNs that
-imitated their labels exactly would do), each for ``settle``
+imitated their labels exactly would do) and, when given, the coordination DNN in place of the
+teacher's static optimisation (:class:`~biolab.control.CoordinationPolicy`), each for ``settle``
 seconds in gravity with muscle dynamics. Reported per policy (a
 :class:`~biolab.control.ReachReport`): the distance to the target ``settle`` seconds after the
 start (median, 95th percentile), the share within the issue's bar, the arrival time (from which
@@ -62,13 +63,14 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
 
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
                    seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
-                   progress: bool = True, training_targets: bool = False) -> dict:
+                   progress: bool = True, training_targets: bool = False, coordination=None) -> dict:
     """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
 
     Parameters
     ----------
     voluntary, reflex
-        Loaded models (:func:`biolab.train.load_model`) of one complex; ``reflex`` optional.
+        Loaded models (:func:`biolab.train.load_model`) of one complex; ``reflex`` optional,
+        ``voluntary`` too when a ``coordination`` model is given.
     complex
         The complex; default the one the models were trained on (it must match).
     n, seed
@@ -84,12 +86,16 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         Diagnostic: replay the first trial of each of the training set's first ``n`` chunks
         (their start and target come from ``default_rng([data seed, k])`` first), reaches the
         DNNs were trained on (or validated on, when the split put them there).
+    coordination
+        A loaded coordination model of the same complex (:mod:`biolab.train.motor`), run as a
+        policy of its own (``"coordination"``).
 
     Returns
     -------
     dict
-        ``{"complex", "n", "seed", "bar_m", "network": summary, "teacher": summary,
-        "trials": per-trial lists}`` (summaries of :class:`~biolab.control.ReachReport`).
+        ``{"complex", "n", "seed", "bar_m", "network": summary, "coordination": summary,
+        "labels": summary, "teacher": summary, "trials": per-trial lists}`` (summaries of
+        :class:`~biolab.control.ReachReport`; each policy's only when run).
     """
     import mujoco
     import torch
@@ -97,17 +103,25 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     from tqdm.auto import tqdm
 
     from ..body import build_body
-    from ..control import (DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy, ReachReport,
-                           TeacherPolicy, draw_reach, motor_teacher)
+    from ..control import (CoordinationPolicy, DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy,
+                           ReachReport, TeacherPolicy, draw_reach, motor_teacher)
 
-    attrs = voluntary.meta.get("dataset_attrs", {})
-    trained = attrs.get("complex")
-    if trained is None or voluntary.meta.get("eye") != "voluntary":
+    if voluntary is None and coordination is None:
+        raise BiolabError("no motor model given; give a voluntary or a coordination model")
+    if voluntary is not None and voluntary.meta.get("eye") != "voluntary":
         raise BiolabError("the first model is not a voluntary motor DNN; give the model.pt of "
                           "`biolab train motor` OUT/voluntary (or the run folder OUT)")
-    if reflex is not None and (reflex.meta.get("eye") != "reflex"
+    attrs = (voluntary if voluntary is not None else coordination).meta.get("dataset_attrs", {})
+    trained = attrs.get("complex")
+    if trained is None:
+        raise BiolabError("the models are not motor DNNs; give the model.pt files of `biolab train motor`")
+    if reflex is not None and (voluntary is None or reflex.meta.get("eye") != "reflex"
                                or reflex.meta.get("dataset_attrs", {}).get("complex") != trained):
         raise BiolabError(f"the reflex model is not the {trained} reflex DNN trained with this voluntary one")
+    if coordination is not None and (coordination.meta.get("eye") != "coordination"
+                                     or coordination.meta.get("dataset_attrs", {}).get("complex") != trained):
+        raise BiolabError(f"the coordination model is not a {trained} coordination DNN "
+                          "(the model.pt of `biolab train motor --coordination` OUT/coordination)")
     complex = complex or trained
     if complex != trained:
         raise BiolabError(f"the models drive the {trained}, not the {complex}; pass --complex {trained}")
@@ -115,21 +129,25 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     body = body or build_body()
     m, d = body.model, body.data
     features = MotorFeatures.of(body, complex)
-    if features.voluntary_inputs != voluntary.in_mean.shape[0]:
-        raise BiolabError(f"the model expects {voluntary.in_mean.shape[0]} inputs; this body's {complex} gives "
-                          f"{features.voluntary_inputs} (another body configuration?)")
+    for model, inputs in ((voluntary, features.voluntary_inputs), (coordination, features.coordination_inputs)):
+        if model is not None and inputs != model.in_mean.shape[0]:
+            raise BiolabError(f"the {model.meta['eye']} model expects {model.in_mean.shape[0]} inputs; this body's "
+                              f"{complex} gives {inputs} (another body configuration?)")
     duration = float(attrs.get("duration_s"))
     settle = float(attrs.get("settle_s") if settle is None else settle)
     steps = int(round(settle / m.opt.timestep))
     bar = BARS[complex]
-    net = MotorController(m, features, NetworkPolicy(voluntary, reflex), duration)
+    policies = {}
+    if voluntary is not None:
+        policies["network"] = NetworkPolicy(voluntary, reflex)
+    if coordination is not None:
+        policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex))
     tpol = TeacherPolicy(motor_teacher(body, complex, warm_start=True))
-    tctl = MotorController(m, features, tpol, duration)
-    lctl = MotorController(m, features, DesiredPolicy(motor_teacher(body, complex, warm_start=True)), duration)
-    reports = {"network": ReachReport(complex, bar=bar)}
     if teacher:
-        reports["teacher"] = ReachReport(complex, bar=bar)
-        reports["labels"] = ReachReport(complex, bar=bar)
+        policies["teacher"] = tpol
+        policies["labels"] = DesiredPolicy(motor_teacher(body, complex, warm_start=True))
+    controllers = {k: MotorController(m, features, p, duration) for k, p in policies.items()}
+    reports = {k: ReachReport(complex, bar=bar) for k in policies}
     rng = np.random.default_rng([EVAL_STREAM, int(seed)])
     if training_targets:
         chunks = -(-int(attrs["n"]) // int(attrs["chunk"]))
@@ -150,28 +168,27 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
             target = draw_reach(body, complex, rng, tone)
             targets.append(target.tolist())
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-            seconds["network"] += _run(body, net, target, steps, bar, reports["network"])
-            if teacher:
-                mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-                mujoco.mj_forward(m, d)
-                seconds["teacher"] += _run(body, tctl, target, steps, bar, reports["teacher"], tpol)
-                mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
-                mujoco.mj_forward(m, d)
-                seconds["labels"] += _run(body, lctl, target, steps, bar, reports["labels"])
+            for i, (k, controller) in enumerate(controllers.items()):
+                # Every policy starts from the same state; the first carries the last trial's over.
+                if i:
+                    mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+                    mujoco.mj_forward(m, d)
+                seconds[k] += _run(body, controller, target, steps, bar, reports[k],
+                                   tpol if k == "teacher" else None)
     finally:
         torch.set_num_threads(threads)
         blas.restore_original_limits()
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
             "bar_m": bar, "settle_s": settle,
-            "reflex": reflex is not None, **summaries,
+            "reflex": reflex is not None, "policies": list(reports), **summaries,
             "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
 
 
 def markdown(result: dict) -> str:
     """The evaluation as a Markdown table, the policies side by side."""
-    cols = [k for k in ("network", "labels", "teacher") if k in result]
+    cols = [k for k in ("network", "coordination", "labels", "teacher") if k in result]
     cm = lambda v: "–" if v is None else f"{100 * v:.1f} cm"  # noqa: E731
     rows = [("final error, median", lambda s: cm(s["final_error_median_m"])),
             ("final error, 95th pct", lambda s: cm(s["final_error_p95_m"])),
@@ -182,6 +199,7 @@ def markdown(result: dict) -> str:
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
+            "coordination": "coordination DNN (teacher's torque computed)",
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
     lines = [f"{result['complex']}: {result['n']} {which}, error "
@@ -189,8 +207,10 @@ def markdown(result: dict) -> str:
              "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
     lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
     if "teacher" in result:
-        lines += ["", f"The DNN controller's step takes {result['network']['step_ms'] / result['teacher']['step_ms']:.3f}× "
-                  "the teacher's, measured in the same process on the same trials."]
+        for k in ("network", "coordination"):
+            if k in result:
+                lines += ["", f"The {name[k]} controller's step takes {result[k]['step_ms'] / result['teacher']['step_ms']:.3f}× "
+                          "the teacher's, measured in the same process on the same trials."]
     return "\n".join(lines)
 
 

@@ -15,6 +15,10 @@ it:
   median error within 1° of the fovea 0.21° with k = 2°, against 0.72° with k = 0, same
   network, data and epochs; README "The cannon"). Errors become roughly relative to the
   eccentricity, as human saccades' are. ``k = 0`` is the plain MSE of the paper.
+
+A model may instead be **bounded**: its outputs pass through a logistic function into (0, 1),
+the range of muscle activations (the coordination DNN of :mod:`biolab.train.motor`, whose
+objective, unlike an MSE to labels, has no pull back from outside the bounds).
 """
 
 from __future__ import annotations
@@ -53,16 +57,21 @@ class ScaledNet(nn.Module):
         Name of the input front (:data:`biolab.nets.fronts.FRONTS`; default the raw ONV).
     knee
         Label compression knee in output units (module docstring; 0: none).
+    bounded
+        Outputs in (0, 1): ``sigmoid(out_mean + out_scale · net(…))`` (module docstring); no knee.
     """
 
     def __init__(self, net: nn.Module, in_mean, in_scale, out_mean, out_scale, front: str = "raw",
-                 knee: float = 0.0):
+                 knee: float = 0.0, bounded: bool = False):
         super().__init__()
         self.net = net
         self.front = make_front(front)
         self.knee = float(knee)
+        self.bounded = bool(bounded)
         if not self.knee >= 0:
             raise BiolabError(f"label knee {knee!r} must be >= 0 (0: no compression)")
+        if self.bounded and self.knee:
+            raise BiolabError("a bounded model has no label knee; give knee=0")
         as_t = lambda v: torch.as_tensor(v, dtype=torch.float32).clone()
         self.register_buffer("in_mean", as_t(in_mean))
         self.register_buffer("in_scale", as_t(in_scale))
@@ -82,10 +91,14 @@ class ScaledNet(nn.Module):
 
     def encode(self, y: torch.Tensor) -> torch.Tensor:
         """Labels in physical units → the network's training targets (compressed, standardised)."""
+        if self.bounded:
+            return (torch.logit(y, eps=1e-6) - self.out_mean) / self.out_scale
         return (compress(y, self.knee) - self.out_mean) / self.out_scale
 
     def decode(self, z: torch.Tensor) -> torch.Tensor:
         """The network's outputs → physical units (the inverse of :meth:`encode`)."""
+        if self.bounded:
+            return torch.sigmoid(z * self.out_scale + self.out_mean)
         return expand(z * self.out_scale + self.out_mean, self.knee)
 
     def forward(self, onv: torch.Tensor) -> torch.Tensor:
@@ -95,4 +108,4 @@ class ScaledNet(nn.Module):
     @property
     def scaling(self) -> dict:
         """The parameter-free stages, as stored in a model file."""
-        return {"front": self.front.name, "knee": self.knee}
+        return {"front": self.front.name, "knee": self.knee, "bounded": self.bounded}

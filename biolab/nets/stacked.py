@@ -72,6 +72,8 @@ class _Stacked(nn.Module):
         self.weights, self.biases = _stack_layers(nets, width, dtype, first)
         self.activation = ACTIVATIONS[nets[0].config["activation"]]()
         self.scaled = isinstance(models[0], ScaledNet)
+        if any(getattr(m, "bounded", False) for m in models):
+            raise BiolabError("stacks hold vision DNNs; a bounded (coordination) model cannot be stacked")
         self.front = make_front(models[0].front.name if self.scaled else "raw")
         if self.scaled:
             pad = lambda t, v: torch.cat([t, t.new_full((width - len(t),), v)])

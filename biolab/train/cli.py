@@ -17,7 +17,8 @@ def _net(args) -> dict | None:
 def cmd_train_motor(args) -> None:
     from .motor import fit_motor
 
-    paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, net=_net(args), epochs=args.epochs,
+    paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, coordination=args.coordination,
+                      net=_net(args), epochs=args.epochs,
                       batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
                       patience=args.patience, device=args.device, resume=args.resume)
     for part, path in paths.items():
@@ -89,7 +90,7 @@ def add_commands(sub) -> None:
     t = tasks.add_parser("motor", help="train a limb's voluntary DNN, then its reflex DNN on the residual")
     t.add_argument("data", metavar="DATA", help="dataset folder written by `biolab synth motor`")
     t.add_argument("-o", "--output", required=True, metavar="OUT",
-                   help="run folder: OUT/voluntary and OUT/reflex, each with model.pt (best), log.csv, …")
+                   help="run folder: OUT/voluntary, OUT/reflex (OUT/coordination), each with model.pt (best), log.csv, …")
     t.add_argument("--epochs", type=int, default=DEFAULTS["epochs"], help="most epochs per network")
     t.add_argument("--batch", type=int, default=DEFAULTS["batch"], help="batch size")
     t.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
@@ -98,6 +99,9 @@ def add_commands(sub) -> None:
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option for both: hidden=300-300-300, activation=relu, init=he_normal")
     t.add_argument("--no-reflex", action="store_true", help="train the voluntary DNN only")
+    t.add_argument("--coordination", action="store_true",
+                   help="also train the coordination DNN (OUT/coordination): (q, q̇, torque) → activations, "
+                        "on the static optimisation's objective")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the runs in OUT")

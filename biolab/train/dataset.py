@@ -59,13 +59,19 @@ class ChunkedData:
 
     Subclasses set ``path``, ``attrs``, ``n`` (complete rows: pairs, or trials), ``chunk``,
     ``num_features``, ``num_outputs``, ``samples_per_row`` (training samples a row gives),
-    ``units``, ``outputs``, ``default_hidden`` and ``title``, and implement ``read_chunk``.
+    ``units``, ``outputs``, ``default_hidden`` and ``title``, and implement ``read_chunk``
+    (inputs, labels, then any per-sample arrays the ``objective`` needs).
     ``shared_input_scale``: the inputs are one physical quantity (ONVs), standardised by one
     scale, not each by its own (``biolab.train.trainer._standardization``).
     """
 
     samples_per_row = 1
     shared_input_scale = False
+    #: ``objective(prediction, label, *extra) → (B,)`` per-sample loss that replaces the MSE to
+    #: the labels in training and validation, ``extra`` being what ``read_chunk`` gives after the
+    #: labels; ``None``: MSE. ``bounded``: the outputs lie in (0, 1) (a logistic output).
+    objective = None
+    bounded = False
 
     def informative(self, x: np.ndarray) -> np.ndarray:
         """Which input rows can predict their labels (validation counts only those): all."""
@@ -234,29 +240,30 @@ class ChunkStream:
     def __len__(self) -> int:
         return -(-self.num_rows // self.batch)
 
-    def epoch(self, epoch: int = 0) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        """Yield ``(onv, label)`` float32 batches of one epoch."""
+    def epoch(self, epoch: int = 0) -> Iterator[tuple[np.ndarray, ...]]:
+        """Yield batches of one epoch: ``(inputs, labels)`` float32, plus whatever further
+        per-sample arrays the dataset's ``read_chunk`` gives (a coordination DNN's objective)."""
         rng = np.random.default_rng([self.seed, int(epoch), 7])
         order = [i for i in range(len(self.rows)) if self.rows[i].size]
         if self.shuffle:
             order = list(rng.permutation(order))
-        carry_x = carry_y = None
+        carry = None
         for g in range(0, len(order), self.buffer_chunks):
-            xs, ys = [] if carry_x is None else [carry_x], [] if carry_y is None else [carry_y]
+            parts = [] if carry is None else [carry]
             for i in order[g:g + self.buffer_chunks]:
-                x, y = self.data.read_chunk(int(i), self.rows[i])
-                xs.append(x), ys.append(y)
+                parts.append(self.data.read_chunk(int(i), self.rows[i]))
                 self.held += 1
                 self.max_held = max(self.max_held, self.held)
-            x, y = np.concatenate(xs), np.concatenate(ys)
-            del xs, ys
+            arrays = [np.concatenate(a) for a in zip(*parts)]
+            del parts
             if self.shuffle:
-                perm = rng.permutation(len(x))
-                x, y = x[perm], y[perm]
+                perm = rng.permutation(len(arrays[0]))
+                arrays = [a[perm] for a in arrays]
+            rows = len(arrays[0])
             last = g + self.buffer_chunks >= len(order)
-            full = len(x) if last else len(x) - len(x) % self.batch
+            full = rows if last else rows - rows % self.batch
             for s in range(0, full, self.batch):
-                yield x[s:s + self.batch], y[s:s + self.batch]
-            carry_x, carry_y = (None, None) if last or full == len(x) else (x[full:].copy(), y[full:].copy())
-            del x, y
+                yield tuple(a[s:s + self.batch] for a in arrays)
+            carry = None if last or full == rows else tuple(a[full:].copy() for a in arrays)
+            del arrays
             self.held = 0

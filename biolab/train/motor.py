@@ -14,6 +14,17 @@ DNN's input is the stored voluntary state without its last M values, the current
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
   so their sum, which the controller applies, imitates the teacher without counting a
   correction twice.
+- ``part="coordination"``: the coordination DNN, ``(q, q̇, τ)`` → activations in (0, 1)
+  (:mod:`biolab.control.features`), at the steps that recorded the static optimisation's problem
+  (``factor``). It is not fitted to the labels but trained on the optimisation's own objective
+  (:meth:`MotorData.objective`), self-supervised: ``‖C a − d‖² + w ‖a − a_rest‖²``, with ``(C, d)``
+  the step's ``Demand.residual_factor`` and ``w``, ``a_rest`` the teacher's effort weight and
+  tone. Why not the labels: imitating them (behaviour cloning) weighs every muscle alike,
+  while the residual weighs an activation error by the torque it costs, in the kinetic metric,
+  with the constraint and joint-limit forces eliminated; many activation patterns give nearly
+  the same torque and the objective does not insist on the teacher's. Measured on the left
+  arm (README, motor networks), the reaches a coordination DNN drives end a third as far off as
+  behaviour cloning's. Its validation figure is the mean objective, not an MSE.
 """
 
 from __future__ import annotations
@@ -26,8 +37,8 @@ from ..errors import BiolabError
 from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
 from .dataset import ChunkedData
 
-FORMAT = "biolab.motor/2"
-PARTS = ("voluntary", "reflex")
+FORMAT = "biolab.motor/3"
+PARTS = ("voluntary", "reflex", "coordination")
 
 
 class MotorData(ChunkedData):
@@ -38,7 +49,7 @@ class MotorData(ChunkedData):
     path
         The dataset directory (``biolab synth motor``).
     part
-        ``"voluntary"`` or ``"reflex"``.
+        ``"voluntary"``, ``"reflex"`` or ``"coordination"``.
     base_model
         For the reflex: a voluntary model (loaded, or a model file) whose predictions are
         subtracted from the labels (module docstring).
@@ -59,19 +70,27 @@ class MotorData(ChunkedData):
             raise BiolabError(f"{self.path} is not a zarr dataset ({type(e).__name__}); make one with "
                               "`biolab synth motor --complex left_arm --n N -o DIR`") from None
         if attrs.get("format") != FORMAT:
-            raise BiolabError(f"{self.path} has format {attrs.get('format')!r}, expected {FORMAT!r}")
+            raise BiolabError(f"{self.path} has format {attrs.get('format')!r}, expected {FORMAT!r}; make one with "
+                              "`biolab synth motor --complex left_arm --n N -o DIR`")
         self.attrs, self.eye, self.part = attrs, part, part
         self.group = group
         f = attrs["features"]
         self.n, self.chunk = int(attrs["n"]), int(attrs["chunk"])
         if self.n < 2:
             raise BiolabError(f"{self.path}: {self.n} complete trials; training needs at least two")
-        self.first_step = 0 if part == "voluntary" else int(f["hold_step"])
+        self.first_step = int(f["hold_step"]) if part == "reflex" else 0
         self.samples_per_row = int(f["steps"]) - self.first_step
         self.num_outputs = int(f["muscles"])
-        self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
+        if part == "coordination":
+            self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
+            self.num_features = 3 * int(f["dofs"])
+            self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
+        else:
+            self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
+        self.bounded = part == "coordination"
+        self.objective = self._objective if part == "coordination" else None
         self.outputs = tuple(f"a_{m}" for m in attrs.get("muscles", range(self.num_outputs)))
-        self.default_hidden = VOLUNTARY_HIDDEN if part == "voluntary" else REFLEX_HIDDEN
+        self.default_hidden = REFLEX_HIDDEN if part == "reflex" else VOLUNTARY_HIDDEN
         if base_model is not None and part != "reflex":
             raise BiolabError("a base model only applies to the reflex network (it learns the voluntary's residual)")
         if isinstance(base_model, (str, Path)):
@@ -84,10 +103,13 @@ class MotorData(ChunkedData):
     def title(self) -> str:
         return f"{self.attrs['complex']} {self.part}"
 
-    def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``."""
+    def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``;
+        for the coordination DNN also the problems' factors ``(m·K, D, M+1)``."""
         start, stop = self.bounds(i)
         pick = slice(None) if rows is None else rows
+        if self.part == "coordination":
+            return self._read_coordination(start, stop, pick)
         steps = slice(self.first_step, None)
         v = np.asarray(self.group["voluntary"][start:stop])[pick][:, steps]
         v = v.reshape(-1, v.shape[-1])
@@ -104,6 +126,23 @@ class MotorData(ChunkedData):
                 y -= self.base_model(torch.from_numpy(v)).numpy()
         return x.reshape(-1, x.shape[-1]), y
 
+    def _read_coordination(self, start: int, stop: int, pick) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        every, K = slice(None, None, self.every), self.samples_per_row
+        dofs = self.num_features // 3
+        state = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K, 9:9 + 2 * dofs]
+        torque = np.asarray(self.group["torque"][start:stop])[pick]
+        x = np.concatenate([state, torque], axis=-1).reshape(-1, self.num_features)
+        y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K].reshape(-1, self.num_outputs)
+        factor = np.asarray(self.group["factor"][start:stop])[pick]
+        return np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:])
+
+    def _objective(self, activation, label, factor):
+        """The coordination DNN's ``objective``: per sample ``‖C a − d‖² + w ‖a − a_rest‖²`` (torch
+        tensors; ``factor`` is ``[C | d]``, module docstring). ``label`` is not used: the network
+        is not fitted to the teacher's activations."""
+        residual = (factor[..., :-1] @ activation.unsqueeze(-1)).squeeze(-1) - factor[..., -1]
+        return (residual ** 2).sum(-1) + self.effort_weight * ((activation - self.rest) ** 2).sum(-1)
+
     def __repr__(self) -> str:
         return (f"MotorData({str(self.path)!r}, {self.part}: {self.n:,} trials of {self.samples_per_row} "
                 f"samples, {self.num_features} inputs → {self.num_outputs})")
@@ -113,7 +152,7 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
     """The dataset at ``path`` for network ``part``, whatever its kind (foveation, limb vision or motor).
 
     ``part`` is the eye (``left``/``right``) of a foveation or limb vision dataset, the network
-    (``voluntary``/``reflex``) of a motor dataset.
+    (``voluntary``/``reflex``/``coordination``) of a motor dataset.
     """
     from .dataset import FORMAT as FOVEATION_FORMAT
     from .dataset import FoveationData
@@ -127,7 +166,7 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
         fmt = zarr.open_group(str(path), mode="r").attrs.get("format")
     except Exception:  # FoveationData gives the one-line error for a missing or foreign folder
         pass
-    if fmt == FORMAT:
+    if isinstance(fmt, str) and fmt.startswith("biolab.motor/"):      # older versions: MotorData says so
         return MotorData(path, part, base_model)
     if base_model is not None:
         raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; a base model applies to motor reflex networks only")
@@ -136,25 +175,29 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
     return FoveationData(path, eye=part)
 
 
-def fit_motor(dataset_dir, out_dir, reflex: bool = True, **kwargs) -> dict[str, Path]:
-    """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual.
+def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, **kwargs) -> dict[str, Path]:
+    """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual, and
+    optionally its coordination DNN.
 
     Parameters
     ----------
     dataset_dir
         A ``biolab.motor/2`` dataset (``biolab synth motor``).
     out_dir
-        The run folder: ``voluntary/`` and ``reflex/``, each a :func:`~biolab.train.fit` run
+        The run folder: ``voluntary/``, ``reflex/`` (and ``coordination/``), each a :func:`~biolab.train.fit` run
         (checkpoint, best ``model.pt``, log, plot); rerun to resume.
     reflex
         Also train the reflex DNN.
+    coordination
+        Also train the coordination DNN (``coordination/``; module docstring).
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
     Returns
     -------
     dict
-        ``{"voluntary": path, "reflex": path}`` of the best model files.
+        ``{"voluntary": path, "reflex": path, "coordination": path}`` of the best model files
+        (those trained).
     """
     from .trainer import fit
 
@@ -164,4 +207,6 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, **kwargs) -> dict[str, 
     paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)}
     if reflex:
         paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
+    if coordination:
+        paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination", **kwargs)
     return paths

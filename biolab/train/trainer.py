@@ -3,7 +3,8 @@
 The dataset says what is learnt (:func:`~biolab.train.motor.open_training_data`): a foveation
 set gives one eye's ONVs → (Δθ, Δφ) degrees, a limb vision set one eye's ONVs → (Δx, Δy, Δz)
 metres (:mod:`biolab.train.limb`), a motor set one complex's voluntary or reflex inputs
-→ activation changes (:mod:`biolab.train.motor`); the network is a
+→ activations, or its coordination DNN's, trained on the static optimisation's objective
+instead of an MSE (:mod:`biolab.train.motor`); the network is a
 :class:`~biolab.nets.VisionDNN` of the sizes the data and ``net`` give, inside a
 :class:`~biolab.nets.ScaledNet`.
 
@@ -71,7 +72,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Where the checkpoint, best model, log and plot go (see the module docstring).
     eye
         Which network of the dataset: for foveation and limb vision ``"left"`` or ``"right"``,
-        whose ONVs (and labels) to learn; for motor data ``"voluntary"`` or ``"reflex"``.
+        whose ONVs (and labels) to learn; for motor data ``"voluntary"``, ``"reflex"`` or
+        ``"coordination"``.
     net
         :class:`~biolab.nets.VisionDNN` keywords (``hidden``, ``activation``, ``init``); the input
         and output sizes come from the data; ``seed`` defaults to ``seed``. Default: the paper's.
@@ -159,6 +161,8 @@ def _config(kw, data: ChunkedData) -> dict:
     net.update(kw["net"] or {})
     net["hidden"] = [int(h) for h in net["hidden"]]
     check_range("training", "label_knee", kw["label_knee"], 0.0, None)
+    if data.bounded and kw["label_knee"]:
+        raise BiolabError(f"{data.title} outputs are bounded activations: no label knee applies (give label_knee=0)")
     front = make_front(kw["front"])
     if front.name != "raw" and not data.shared_input_scale:
         raise BiolabError(f"the {front.name!r} front reads ONVs; {data.path} holds {data.title} inputs "
@@ -208,7 +212,7 @@ def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 
     t1 = np.zeros(data.num_outputs); t2 = np.zeros(data.num_outputs); count = 0
     for i, r in enumerate(rows):
         if r.size:
-            x, y = data.read_chunk(i, r)
+            x, y, *_ = data.read_chunk(i, r)
             x = stage(torch.from_numpy(x)).numpy().astype(np.float64)
             y = compress(torch.from_numpy(y).double(), knee).numpy()
             s1 += x.sum(0); s2 += (x * x).sum(0); t1 += y.sum(0); t2 += (y * y).sum(0)
@@ -220,12 +224,15 @@ def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 
         in_scale = np.full_like(std, max(float(np.sqrt(np.mean(std ** 2))), 1e-8))
     else:
         in_scale = np.maximum(std, max(0.01 * std.mean(), 1e-8))
+    if data.bounded:       # a logistic output: the network's raw output is the logit itself
+        tmean, tstd = np.zeros_like(tmean), np.ones_like(tstd)
     return dict(in_mean=mean, in_scale=in_scale,
                 out_mean=tmean, out_scale=np.maximum(tstd, 1e-6))
 
 
 def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
-    """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs.
+    """Validation MSE in the labels' units (deg² for foveation), averaged over samples and outputs;
+    for a dataset with an ``objective`` (a coordination DNN's) that objective averaged over samples.
 
     With a label knee it is the MSE of the compressed labels (still in the labels' units), the
     quantity the network is trained on, so that the best epoch is the one that foveates best
@@ -241,14 +248,19 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
     """
     model.eval()
     sq, count = 0.0, 0
+    objective = stream.data.objective
     with torch.no_grad():
-        for x, y in stream.epoch(0):
+        for x, y, *extra in stream.epoch(0):
             part = ctx.share(len(x))
             keep = stream.data.informative(x[part])
             xb = torch.from_numpy(x[part][keep]).to(device)
             yb = torch.from_numpy(y[part][keep]).to(device)
-            sq += float(((compress(model(xb), model.knee) - compress(yb, model.knee)) ** 2).sum(dtype=torch.float64))
-            count += yb.numel()
+            if objective is not None:
+                err = objective(model(xb), yb, *(torch.from_numpy(e[part][keep]).to(device) for e in extra))
+            else:
+                err = (compress(model(xb), model.knee) - compress(yb, model.knee)) ** 2
+            sq += float(err.sum(dtype=torch.float64))
+            count += err.numel()
     sq, count = ctx.all_sum([sq, count])
     return sq / count if count and math.isfinite(sq) else float("nan")
 
@@ -277,7 +289,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
-                      front=cfg["front"], knee=cfg["label_knee"]).to(dev)
+                      front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
     decay = cfg["lr_decay"]
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: 1.0 / (1.0 + decay * step))
@@ -313,14 +325,20 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         t0, sq, count = time.perf_counter(), 0.0, 0
         batches = tqdm(train.epoch(epoch), total=len(train), desc=f"epoch {epoch + 1}", unit="batch",
                        leave=False, disable=not (progress and ctx.main), dynamic_ncols=True)
-        for x, y in batches:
+        for x, y, *extra in batches:
             part = ctx.share(len(x))
             xb = torch.from_numpy(x[part]).to(dev, non_blocking=True)
-            yb = model.encode(torch.from_numpy(y[part]).to(dev, non_blocking=True))
-            err = (step(model.standardize(xb)) - yb) ** 2
+            yb = torch.from_numpy(y[part]).to(dev, non_blocking=True)
+            if data.objective is not None:
+                err = data.objective(model.decode(step(model.standardize(xb))), yb,
+                                     *(torch.from_numpy(e[part]).to(dev, non_blocking=True) for e in extra))
+                per_sample = 1
+            else:
+                err = (step(model.standardize(xb)) - model.encode(yb)) ** 2
+                per_sample = yb.shape[1]
             # Sum over this share / global count × world: DDP's mean over processes is then the
-            # global batch's MSE whatever the shares' sizes.
-            loss = err.sum() * (ctx.world / (len(x) * yb.shape[1]))
+            # global batch's MSE (or objective) whatever the shares' sizes.
+            loss = err.sum() * (ctx.world / (len(x) * per_sample))
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -360,7 +378,9 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     if ctx.main and len(history) > first:
         _plot(out, history, data.title)
     if ctx.main and progress:
-        tqdm.write(f"{eye}: {len(history)} epochs, best validation MSE {best['val_mse']:.4g} {data.units}² "
+        what = (f"objective {best['val_mse']:.4g}" if data.objective is not None
+                else f"MSE {best['val_mse']:.4g} {data.units}²")
+        tqdm.write(f"{eye}: {len(history)} epochs, best validation {what} "
                    f"(epoch {best['epoch']}), stopped: {stopped}; model {out / 'model.pt'}")
 
 
