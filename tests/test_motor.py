@@ -140,6 +140,11 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     log = read_log(tmp_path / "c" / "log.csv")
     assert teacher < log[-1]["train_loss"] < 0.3 * tone < log[0]["train_loss"], (teacher, log[-1]["train_loss"], tone)
     assert abs(model.meta["best"]["val_mse"] - min(r["val_mse"] for r in log)) < 1e-9
+    alone = fit_motor(dataset, tmp_path / "alone", voluntary=False, coordination=True, epochs=1, batch=64,
+                      val_fraction=0.34, net={"hidden": [16]}, progress=False)
+    assert list(alone) == ["coordination"] and not (tmp_path / "alone" / "voluntary").exists()
+    with pytest.raises(BiolabError, match="nothing to train"):
+        fit_motor(dataset, tmp_path / "none", voluntary=False)
     with pytest.raises(BiolabError, match="no label knee"):
         fit(dataset, tmp_path / "k", eye="coordination", label_knee=0.1, epochs=1, val_fraction=0.34, progress=False)
 

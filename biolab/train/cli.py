@@ -17,7 +17,8 @@ def _net(args) -> dict | None:
 def cmd_train_motor(args) -> None:
     from .motor import fit_motor
 
-    paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, coordination=args.coordination,
+    paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, voluntary=not args.coordination_only,
+                      coordination=args.coordination or args.coordination_only,
                       net=_net(args), epochs=args.epochs,
                       batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
                       patience=args.patience, device=args.device, resume=args.resume)
@@ -102,6 +103,7 @@ def add_commands(sub) -> None:
     t.add_argument("--coordination", action="store_true",
                    help="also train the coordination DNN (OUT/coordination): (q, q̇, torque) → activations, "
                         "on the static optimisation's objective")
+    t.add_argument("--coordination-only", action="store_true", help="train the coordination DNN alone")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the runs in OUT")

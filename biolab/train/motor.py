@@ -175,7 +175,8 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
     return FoveationData(path, eye=part)
 
 
-def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, **kwargs) -> dict[str, Path]:
+def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, voluntary: bool = True,
+              **kwargs) -> dict[str, Path]:
     """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual, and
     optionally its coordination DNN.
 
@@ -187,9 +188,11 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         The run folder: ``voluntary/``, ``reflex/`` (and ``coordination/``), each a :func:`~biolab.train.fit` run
         (checkpoint, best ``model.pt``, log, plot); rerun to resume.
     reflex
-        Also train the reflex DNN.
+        Also train the reflex DNN (it needs the voluntary DNN).
     coordination
         Also train the coordination DNN (``coordination/``; module docstring).
+    voluntary
+        Train the voluntary DNN (``False`` with ``coordination``: the coordination DNN alone).
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
@@ -204,8 +207,10 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
     out = Path(out_dir)
     if open_training_data(dataset_dir, "voluntary").__class__ is not MotorData:
         raise BiolabError(f"{dataset_dir} is not a {FORMAT} dataset; make one with `biolab synth motor`")
-    paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)}
-    if reflex:
+    if not voluntary and not coordination:
+        raise BiolabError("nothing to train: without the voluntary DNN, ask for the coordination DNN")
+    paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)} if voluntary else {}
+    if reflex and voluntary:
         paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
     if coordination:
         paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination", **kwargs)
