@@ -23,8 +23,8 @@ DNN's input is the stored voluntary state without its last M values, the current
   while the residual weighs an activation error by the torque it costs, in the kinetic metric,
   with the constraint and joint-limit forces eliminated; many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
-  arm (README, motor networks), the reaches a coordination DNN drives end a third as far off as
-  behaviour cloning's. Its validation figure is the mean objective, not an MSE.
+  arm (README, motor networks), the reaches a coordination DNN drives end half as far off as
+  behaviour cloning's (9.5 against 19.9 cm median, from fewer trials), not yet within the bar. Its validation figure is the mean objective, not an MSE.
 """
 
 from __future__ import annotations
