@@ -119,7 +119,8 @@ def test_recorded_problem_is_the_one_the_labels_solve(dataset):
 
 def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     """Trained on the objective alone (no labels), the coordination DNN's activations, in (0, 1),
-    come to score far better on the steps it is trained on than the constant tone. (Two short
+    come to score far better on the steps it is trained on than the constant tone (which scores
+    1: the objective is relative to it). (Two short
     training trials are too few to generalise to the third, so the best model by validation is
     an early one: the README measures generalisation at scale.)"""
     import torch
@@ -135,10 +136,15 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     with torch.no_grad():
         a = model(torch.from_numpy(x))
     assert 0 < a.min() and a.max() < 1
-    score = lambda act: float(data.objective(act, None, torch.from_numpy(f)).mean())   # noqa: E731
-    tone, teacher = score(torch.full_like(a, MOTOR_TONE)), score(torch.from_numpy(y))
+    f = torch.from_numpy(f)
+    tone = torch.full_like(a, MOTOR_TONE)
+    # The objective is the static optimisation's relative to the tone's, sample by sample.
+    np.testing.assert_allclose(data.objective(tone, None, f).numpy(), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(data.objective(a, None, f).numpy(),
+                               (data.static_objective(a, f) / data.static_objective(tone, f)).numpy(), rtol=1e-6)
+    teacher = float(data.objective(torch.from_numpy(y), None, f).mean())
     log = read_log(tmp_path / "c" / "log.csv")
-    assert teacher < log[-1]["train_loss"] < 0.3 * tone < log[0]["train_loss"], (teacher, log[-1]["train_loss"], tone)
+    assert teacher < log[-1]["train_loss"] < 0.3 < log[0]["train_loss"], (teacher, log[-1]["train_loss"])
     assert abs(model.meta["best"]["val_mse"] - min(r["val_mse"] for r in log)) < 1e-9
     alone = fit_motor(dataset, tmp_path / "alone", voluntary=False, coordination=True, epochs=1, batch=64,
                       val_fraction=0.34, net={"hidden": [16]}, progress=False)

@@ -19,12 +19,17 @@ DNN's input is the stored voluntary state without its last M values, the current
   (``factor``). It is not fitted to the labels but trained on the optimisation's own objective
   (:meth:`MotorData.objective`), self-supervised: ``‖C a − d‖² + w ‖a − a_rest‖²``, with ``(C, d)``
   the step's ``Demand.residual_factor`` and ``w``, ``a_rest`` the teacher's effort weight and
-  tone. Why not the labels: imitating them (behaviour cloning) weighs every muscle alike,
-  while the residual weighs an activation error by the torque it costs, in the kinetic metric,
+  tone, each sample's divided by its value at the tone ``a = a_rest``. That division changes no
+  sample's minimiser, only how samples trade off: unscaled, the reach's large torques (mean
+  objective five times the hold's on the left arm) dominate the loss; divided, the same
+  network's reaches ended 6.2 cm off instead of 10.3 (median, 20 targets; 95th percentile 9.8
+  against 24.0; prototype, 496 trials, 16,000 steps). Why not the labels: imitating them
+  (behaviour cloning) weighs every muscle alike, while the residual weighs an activation error by the torque it costs, in the kinetic metric,
   with the constraint and joint-limit forces eliminated; many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
   arm (README, motor networks), the reaches a coordination DNN drives end half as far off as
-  behaviour cloning's (9.5 against 19.9 cm median, from fewer trials), not yet within the bar. Its validation figure is the mean objective, not an MSE.
+  behaviour cloning's or better, not yet within the bar. Its validation figure is the mean
+  relative objective (the tone scores 1), not an MSE.
 """
 
 from __future__ import annotations
@@ -136,12 +141,18 @@ class MotorData(ChunkedData):
         factor = np.asarray(self.group["factor"][start:stop])[pick]
         return np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:])
 
-    def _objective(self, activation, label, factor):
-        """The coordination DNN's ``objective``: per sample ``‖C a − d‖² + w ‖a − a_rest‖²`` (torch
-        tensors; ``factor`` is ``[C | d]``, module docstring). ``label`` is not used: the network
-        is not fitted to the teacher's activations."""
+    def static_objective(self, activation, factor):
+        """Per sample, the static optimisation's objective ``‖C a − d‖² + w ‖a − a_rest‖²`` (torch
+        tensors; ``factor`` is ``[C | d]``, module docstring)."""
         residual = (factor[..., :-1] @ activation.unsqueeze(-1)).squeeze(-1) - factor[..., -1]
         return (residual ** 2).sum(-1) + self.effort_weight * ((activation - self.rest) ** 2).sum(-1)
+
+    def _objective(self, activation, label, factor):
+        """The coordination DNN's ``objective``: :meth:`static_objective` relative to its value at
+        the tone ``a = a_rest`` (module docstring), so the tone scores 1. ``label`` is not used:
+        the network is not fitted to the teacher's activations."""
+        tone = activation.new_full(activation.shape, self.rest)
+        return self.static_objective(activation, factor) / self.static_objective(tone, factor).clamp_min(1e-12)
 
     def __repr__(self) -> str:
         return (f"MotorData({str(self.path)!r}, {self.part}: {self.n:,} trials of {self.samples_per_row} "
