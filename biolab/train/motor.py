@@ -23,7 +23,8 @@ DNN's input is the stored voluntary state without its last M values, the current
   sample's minimiser, only how samples trade off: unscaled, the reach's large torques (mean
   objective five times the hold's on the left arm) dominate the loss; divided, the same
   network's reaches ended 6.2 cm off instead of 10.3 (median, 20 targets; 95th percentile 9.8
-  against 24.0; prototype, 496 trials, 16,000 steps). Why not the labels: imitating them
+  against 24.0; prototype, 496 trials, 16,000 steps), and with ``biolab train motor`` on 512
+  trials 9.2 instead of 9.5 (95th percentile 19.4 against 25.3; README). Why not the labels: imitating them
   (behaviour cloning) weighs every muscle alike, while the residual weighs an activation error by the torque it costs, in the kinetic metric,
   with the constraint and joint-limit forces eliminated; many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
