@@ -192,6 +192,22 @@ def test_resume_refuses_other_configuration_and_fresh_refuses_existing(small, tm
     assert len(read_log(tmp_path / "r" / "log.csv")) == 2
 
 
+def test_cosine_schedule_falls_to_zero_over_the_epochs_and_guards_resume(small, tmp_path):
+    import math
+
+    fit(small, tmp_path / "c", net=TINY_NET, epochs=4, batch=64, lr=2e-3, lr_schedule="cosine", patience=4,
+        progress=False)
+    log = read_log(tmp_path / "c" / "log.csv")
+    # The log holds the step size after each epoch's last update: epoch e ends at (e + 1) / 4 of the run.
+    expected = [2e-3 * 0.5 * (1 + math.cos(math.pi * (e + 1) / 4)) for e in range(4)]
+    np.testing.assert_allclose([r["lr"] for r in log], expected, atol=1e-12)
+    assert log[-1]["lr"] == 0.0
+    with pytest.raises(BiolabError, match="lr_schedule differ"):
+        fit(small, tmp_path / "c", net=TINY_NET, epochs=5, batch=64, lr=2e-3, progress=False)
+    with pytest.raises(BiolabError, match="unknown step-size schedule 'step'"):
+        fit(small, tmp_path / "d", net=TINY_NET, epochs=1, lr_schedule="step", progress=False)
+
+
 def test_bad_input_is_one_line(small, tmp_path):
     bad = [dict(dataset_dir=tmp_path / "none"), dict(eye="middle"), dict(device="cuda:7") if
            not torch.cuda.is_available() else dict(device="tpu"), dict(device="nonsense"),

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .config import DEFAULTS, SCALE_NAMES, SWEEP_NAMES
+from .config import DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
 
 
 def _net(args) -> dict | None:
@@ -20,8 +20,8 @@ def cmd_train_motor(args) -> None:
     paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, voluntary=not args.coordination_only,
                       coordination=args.coordination or args.coordination_only,
                       net=_net(args), epochs=args.epochs,
-                      batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
-                      patience=args.patience, device=args.device, resume=args.resume)
+                      batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule,
+                      seed=args.seed, patience=args.patience, device=args.device, resume=args.resume)
     for part, path in paths.items():
         print(f"{part}: {path}")
 
@@ -46,7 +46,7 @@ def cmd_train(args) -> None:
         raise BiolabError(f"{args.data} is a {found} dataset, not {fmt}; make one with `{make}`")
     net = _net(args) or {}
     path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
-               batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, seed=args.seed,
+               batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule, seed=args.seed,
                patience=args.patience, device=args.device, resume=args.resume, procs=args.procs,
                front=args.front, label_knee=args.label_knee)
     print(f"best model: {path}")
@@ -64,6 +64,8 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
     t.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
     t.add_argument("--lr-decay", type=float, default=DEFAULTS["lr_decay"],
                    help="Keras-style inverse-time decay per update, lr/(1+decay·t) (0: constant)")
+    t.add_argument("--lr-schedule", choices=LR_SCHEDULES, default="inverse_time",
+                   help="step-size schedule: inverse_time (with --lr-decay; default) or cosine to 0 over --epochs")
     t.add_argument("--patience", type=int, default=DEFAULTS["patience"],
                    help="epochs without non-negligible improvement before stopping")
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
@@ -96,6 +98,8 @@ def add_commands(sub) -> None:
     t.add_argument("--batch", type=int, default=DEFAULTS["batch"], help="batch size")
     t.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
     t.add_argument("--lr-decay", type=float, default=DEFAULTS["lr_decay"], help="inverse-time decay per update")
+    t.add_argument("--lr-schedule", choices=LR_SCHEDULES, default="inverse_time",
+                   help="step-size schedule: inverse_time (with --lr-decay; default) or cosine to 0 over --epochs")
     t.add_argument("--patience", type=int, default=DEFAULTS["patience"], help="early-stopping patience (epochs)")
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option for both: hidden=300-300-300, activation=relu, init=he_normal")

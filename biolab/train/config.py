@@ -37,3 +37,8 @@ DEFAULTS = dict(
 #: The paper's Section 7 sweeps (:mod:`biolab.train.sweeps`) and the scales they run at.
 SWEEP_NAMES = ("shape", "depth", "width", "learning_rate", "initialisation", "activation")
 SCALE_NAMES = ("tiny", "reduced", "full")
+
+#: Step-size schedules: Keras' inverse-time decay (``lr / (1 + lr_decay · t)``, the paper's
+#: reading) or a cosine from ``lr`` to 0 over the configured epochs (Loshchilov & Hutter 2017;
+#: ``lr_decay`` unused), which the coordination DNN's prototypes trained with.
+LR_SCHEDULES = ("inverse_time", "cosine")

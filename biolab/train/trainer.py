@@ -40,17 +40,18 @@ from ..nets.fronts import make_front
 from ..nets.scaled import compress
 from . import distributed
 from .checkpoint import load_checkpoint, save_checkpoint
-from .config import DEFAULTS
+from .config import DEFAULTS, LR_SCHEDULES
 from .dataset import ChunkedData, ChunkStream
 from .motor import open_training_data
 from .history import plot_curves, write_log
 from .model_file import save_model
 
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
-_RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "betas", "eps", "seed",
+_RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "lr_schedule", "betas", "eps", "seed",
                 "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee")
 #: What runs checkpointed before a key existed had, so that they still resume.
-_LEGACY = {"front": "raw", "label_knee": 0.0}
+_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time"}
+
 
 
 def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
@@ -60,7 +61,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         val_fraction: float = DEFAULTS["val_fraction"], device: str = "cpu", resume: bool = True,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
         procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
-        label_knee: float = 0.0) -> Path:
+        label_knee: float = 0.0, lr_schedule: str = "inverse_time") -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -79,7 +80,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         and output sizes come from the data; ``seed`` defaults to ``seed``. Default: the paper's.
     epochs, batch, lr, lr_decay, seed, patience, min_delta, val_fraction
         Upper bound on epochs; global batch size; Adam step size; Keras-style inverse-time decay
-        of the step size per update (0: constant); seed of the split, order and initialisation;
+        of the step size per update (0: constant; with ``lr_schedule="inverse_time"``); seed of
+        the split, order and initialisation;
         early stopping (module docstring); validation share. Defaults and the reading of the
         paper's Adam numbers: :mod:`biolab.train.config`.
     device
@@ -101,6 +103,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     front
         The fixed stage between the ONV and the network (:data:`biolab.nets.fronts.FRONTS`;
         default the paper's raw ONV).
+    lr_schedule
+        ``"inverse_time"`` (default) or ``"cosine"`` (:data:`biolab.train.config.LR_SCHEDULES`);
+        a cosine run that resumes with more epochs stretches its schedule over them.
     label_knee
         Learn the labels compressed as ``k · asinh(y / k)`` (:mod:`biolab.nets.scaled`; label
         units, 0: plain MSE as the paper). The validation MSE is then that of the compressed
@@ -116,7 +121,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   min_delta=min_delta, val_fraction=val_fraction, device=device, resume=resume,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
                   base_model=None if base_model is None else str(Path(base_model).resolve()),
-                  front=front, label_knee=label_knee)
+                  front=front, label_knee=label_knee, lr_schedule=lr_schedule)
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -151,6 +156,8 @@ def _config(kw, data: ChunkedData) -> dict:
         check_range("training", name, kw[name], lo, None, integer=True)
     check_range("training", "lr", kw["lr"], 0.0, 10.0)
     check_range("training", "lr_decay", kw["lr_decay"], 0.0, None)
+    if kw["lr_schedule"] not in LR_SCHEDULES:
+        raise BiolabError(f"unknown step-size schedule {kw['lr_schedule']!r}; choose one of {', '.join(LR_SCHEDULES)}")
     check_range("training", "min_delta", kw["min_delta"], 0.0, 1.0)
     net = dict(hidden=list(data.default_hidden), activation="relu", init="he_normal",
                seed=int(kw["seed"]))
@@ -172,6 +179,7 @@ def _config(kw, data: ChunkedData) -> dict:
                 in_features=front.out_features(data.num_features), out_features=data.num_outputs,
                 epochs=int(kw["epochs"]),
                 batch=int(kw["batch"]), lr=float(kw["lr"]), lr_decay=float(kw["lr_decay"]),
+                lr_schedule=kw["lr_schedule"],
                 betas=list(DEFAULTS["betas"]), eps=DEFAULTS["eps"], seed=int(kw["seed"]),
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
@@ -267,7 +275,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
            val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
-           label_knee) -> None:
+           label_knee, lr_schedule) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -291,8 +299,12 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
                       front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
-    decay = cfg["lr_decay"]
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: 1.0 / (1.0 + decay * step))
+    decay, total = cfg["lr_decay"], max(cfg["epochs"] * len(train), 1)
+    if cfg["lr_schedule"] == "cosine":
+        rate = lambda step: 0.5 * (1.0 + math.cos(math.pi * min(step, total) / total))  # noqa: E731
+    else:
+        rate = lambda step: 1.0 / (1.0 + decay * step)  # noqa: E731
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, rate)
     history, best, bad, stopped = [], {"val_mse": math.inf, "epoch": 0}, 0, None
     if ckpt:
         # A run restored with the configuration it was started with; only epochs may grow.
