@@ -28,8 +28,9 @@ DNN's input is the stored voluntary state without its last M values, the current
   (behaviour cloning) weighs every muscle alike, while the residual weighs an activation error by the torque it costs, in the kinetic metric,
   with the constraint and joint-limit forces eliminated; many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
-  arm (README, motor networks), the reaches a coordination DNN drives end half as far off as
-  behaviour cloning's or better, not yet within the bar. Its validation figure is the mean
+  arm (README, motor networks), the reaches a coordination DNN drives end about a third as far
+  off as behaviour cloning's (7.2 against 19.9 cm, trained with a cosine step size), not yet
+  within the bar. Its validation figure is the mean
   relative objective (the tone scores 1), not an MSE.
 """
 
