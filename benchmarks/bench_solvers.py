@@ -6,8 +6,9 @@ What is measured
   recorded along a head turn of ``HeadController(every=5)`` to a gaze 25° left and 10° down, the
   gaze moved by 1° every 10 steps as the cannon's eyes move it; each problem solved by
   :func:`biolab.control.solve_activations` warm-started from the previous problem's solution
-  (the loop's path: active-set Cholesky solves) and from scratch (SciPy's BVLS), interleaved;
-  medians of the per-problem times, and the largest activation difference between the two.
+  (the loop's path: DAQP from the last multipliers), by DAQP from scratch, and by SciPy's BVLS
+  from scratch (``solver="bvls"``), interleaved; medians of the per-problem times, and the
+  largest activation difference from BVLS's.
 - **tracker fit**: :class:`biolab.cannon.BallTracker`'s robust least squares on a synthetic flight
   (0.5° line-of-sight noise, 3% familiar-size distances, 40 frames), refitted after every frame
   as the loop does, with its closed-form Jacobian and with SciPy's finite differences on the
@@ -66,7 +67,7 @@ def _static_opt(quick: bool) -> dict:
     from biolab.control import solve_activations
 
     problems = _neck_problems(150 if quick else 400)
-    warm, cold, diff = [], [], 0.0
+    warm, daqp, bvls, diff = [], [], [], 0.0
     previous = None
     for args, kwargs in problems:
         start = time.perf_counter()
@@ -74,12 +75,15 @@ def _static_opt(quick: bool) -> dict:
         warm.append(time.perf_counter() - start)
         start = time.perf_counter()
         b = solve_activations(*args, **kwargs)
-        cold.append(time.perf_counter() - start)
-        diff = max(diff, float(np.abs(a.activation - b.activation).max()))
+        daqp.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        c = solve_activations(*args, **kwargs, solver="bvls")
+        bvls.append(time.perf_counter() - start)
+        diff = max(diff, float(np.abs(a.activation - c.activation).max()), float(np.abs(b.activation - c.activation).max()))
         previous = a
-    w, c = statistics.median(warm), statistics.median(cold)
-    return {"problems": len(problems), "warm_ms": round(1e3 * w, 3), "scratch_ms": round(1e3 * c, 3),
-            "ratio": round(c / w, 2), "max_activation_diff": diff}
+    w, d, c = (statistics.median(t) for t in (warm, daqp, bvls))
+    return {"problems": len(problems), "warm_ms": round(1e3 * w, 3), "daqp_scratch_ms": round(1e3 * d, 3),
+            "scratch_ms": round(1e3 * c, 3), "ratio": round(c / w, 2), "max_activation_diff": diff}
 
 
 def _flight(np):
@@ -155,8 +159,9 @@ def table(res: dict) -> str:
     return "\n".join([
         "| solver | the loop's | plain | ratio (plain / loop's) | agreement |",
         "|---|---|---|---|---|",
-        f"| neck static optimisation ({s['problems']} problems), ms each | {s['warm_ms']:.3f} (warm active set) | "
-        f"{s['scratch_ms']:.3f} (SciPy BVLS) | {s['ratio']:.2f} | activations within {s['max_activation_diff']:.1e} |",
+        f"| neck static optimisation ({s['problems']} problems), ms each | {s['warm_ms']:.3f} (DAQP, warm; "
+        f"{s['daqp_scratch_ms']:.3f} from scratch) | {s['scratch_ms']:.3f} (SciPy BVLS from scratch) | {s['ratio']:.2f} | "
+        f"activations within {s['max_activation_diff']:.1e} |",
         f"| tracker fits over a {t['frames']}-frame flight, ms | {t['closed_form_ms']:.1f} (closed-form Jacobian) | "
         f"{t['finite_differences_ms']:.1f} (finite differences) | {t['ratio']:.2f} | "
         f"arrival within {1e3 * t['max_prediction_diff_m']:.3f} mm |"])

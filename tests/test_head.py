@@ -38,19 +38,26 @@ def start_upright(body):
 
 
 def test_warm_start_finds_bvls_optimum():
+    # DAQP from scratch and warm from the previous step's multipliers, against SciPy's BVLS from
+    # scratch on the same problems, joint-limit rows joining between the two steps included.
     rng = np.random.default_rng(0)
-    for _ in range(40):
+    for k in range(40):
         A = rng.normal(size=(30, 9))
         lo = np.clip(rng.uniform(-0.1, 0.6, 30), 0, 1)
         hi = np.minimum(lo + rng.uniform(0.0, 0.4, 30), 1)
         J = rng.normal(size=(2, 9))
+        limits = rng.normal(size=(k % 3, 9))
         tau = rng.normal(size=9) * 2
-        previous = solve_activations(A, tau, lo, hi, J)
+        previous = solve_activations(A, tau, lo, hi, J, J_limit=limits[:1])
         tau2 = tau + rng.normal(size=9) * 0.3       # the next step's problem
-        cold = solve_activations(A, tau2, lo, hi, J)
-        warm = solve_activations(A, tau2, lo, hi, J, start=previous)
-        np.testing.assert_allclose(warm.activation, cold.activation, atol=1e-9)
-        np.testing.assert_allclose(warm.residual, cold.residual, atol=1e-8)
+        cold = solve_activations(A, tau2, lo, hi, J, J_limit=limits)
+        warm = solve_activations(A, tau2, lo, hi, J, J_limit=limits, start=previous)
+        oracle = solve_activations(A, tau2, lo, hi, J, J_limit=limits, solver="bvls")
+        assert previous.dual is not None and warm.dual is not None and oracle.dual is None
+        for sol in (cold, warm):
+            np.testing.assert_allclose(sol.activation, oracle.activation, atol=1e-9)
+            np.testing.assert_allclose(sol.residual, oracle.residual, atol=1e-8)
+            assert np.all(sol.constraint_force[2:] >= 0)      # limit forces push, never pull
 
 
 def test_neck_posture_reaches_the_orientation_sharing_it_over_levels(body):

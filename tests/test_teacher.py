@@ -130,8 +130,9 @@ def test_equality_forces_are_unknowns_not_errors():
 
 
 def test_static_optimisation_never_returns_nan(monkeypatch):
-    # SciPy's BVLS once returned NaN on a reaching arm's step; the solver then falls back to the
-    # trust-region method on the same problem, whose answer is BVLS's where BVLS works.
+    # Where DAQP reports no optimum the problem goes to SciPy's BVLS, which once returned NaN on a
+    # reaching arm's step; the solver then falls back to the trust-region method on the same
+    # problem, whose answer is DAQP's where DAQP works.
     import biolab.control.static_opt as so
 
     rng = np.random.default_rng(0)
@@ -146,6 +147,7 @@ def test_static_optimisation_never_returns_nan(monkeypatch):
         return result
 
     monkeypatch.setattr(so, "lsq_linear", failing)
+    monkeypatch.setattr(so, "_daqp", lambda *args: (None, None))
     sol = solve_activations(A, tau, np.zeros(6), np.ones(6))
     assert np.isfinite(sol.activation).all()
     np.testing.assert_allclose(sol.activation, good.activation, atol=1e-5)

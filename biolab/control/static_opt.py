@@ -15,19 +15,21 @@ against), minimising
 with ``s`` a torque scale (1 N·m), ``w`` the effort weight and ``a_rest`` 0 (least effort) or a
 co-contraction floor. A small ``w`` makes this the
 classic "minimise effort subject to moment arms × muscle forces = joint torques" (Crowninshield &
-Brand 1981, squared activations) solved as a bounded least-squares problem (SciPy's
-``lsq_linear``, bounded-variable least squares), so an unreachable torque degrades into the
-closest reachable one instead of failing; the residual says how close.
+Brand 1981, squared activations) solved as a bounded least-squares problem, so an unreachable
+torque degrades into the closest reachable one instead of failing; the residual says how close.
 
-Warm start (``start=``): a controller that solves the same problem every 2 ms step can start from
-the previous step's solution, whose active set (the activations at a bound) rarely changes from
-one step to the next. :func:`solve_activations` then runs the active-set iteration of
-Stark & Parker (1995, BVLS; Lawson & Hanson's NNLS for two-sided bounds) from that point instead
-of from the unconstrained solution, each subproblem a Cholesky solve of the normal equations'
-free block; if it has not converged in :data:`WARM_ITERATIONS` iterations it falls back to
-SciPy's BVLS from scratch. The problem is strictly convex in the activations, so both give the
-same activations (tested against BVLS; `benchmarks/bench_solvers.py`: 4× faster on the neck's
-problems along a head turn, equal within 4e-10).
+The solver is DAQP (Arnström, Bemporad & Axehill 2022, "A dual active-set solver for embedded
+quadratic programming using recursive LDLᵀ updates", IEEE TAC; the ``daqp`` package), on the
+normal equations of the least-squares problem: a dense strictly convex QP with simple bounds,
+the size (50-150 unknowns) such solvers are built for. Warm start (``start=``): a controller that
+solves the same problem every 2 ms step can start from the previous step's solution, whose active
+set (the activations at a bound) rarely changes from one step to the next; DAQP then begins from
+its multipliers (``Solution.dual``) and needs a tenth of the iterations. Where DAQP does not
+report an optimum (a singular normal matrix: degenerate constraint rows) the problem goes to
+SciPy's BVLS (Stark & Parker 1995) from scratch, and on the rare step where that returns NaN to
+SciPy's trust-region solver. The problem is strictly convex in the activations, so all give the
+same activations (tested against BVLS to 1e-9; ``benchmarks/bench_solvers.py`` times DAQP warm
+against BVLS from scratch on the neck's problems along a head turn).
 """
 
 from __future__ import annotations
@@ -37,12 +39,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import lsq_linear
 
+from ..errors import BiolabError
+
 #: Default effort weight w (per squared activation, relative to a squared N·m of residual).
 EFFORT_WEIGHT = 1e-4
-#: Warm-started active-set iterations before falling back to BVLS from scratch, and the KKT
-#: tolerance (gradient of the scaled objective) at which an iteration stops.
-WARM_ITERATIONS = 100
-KKT_TOL = 1e-10
+#: DAQP's feasibility tolerances: the defaults (1e-6) leave activations 1e-8 from BVLS's optimum
+#: on the neck's problems, these 5e-10 at the same cost; bounds beyond DAQP_INF are none.
+PRIMAL_TOL, DUAL_TOL = 1e-10, 1e-12
+DAQP_INF = 1e30
+SOLVERS = ("daqp", "bvls")
 
 
 @dataclass(frozen=True)
@@ -59,16 +64,16 @@ class Solution:
         The requested generalized forces τ.
     residual : numpy.ndarray
         ``Aᵀ a + Jᵀ λ − τ`` per degree of freedom (N·m or N).
-    bound : numpy.ndarray
-        Per unknown (activations, then constraint forces): −1 at its lower bound, +1 at its
-        upper bound, 0 free; the active set a warm start begins from.
+    dual : numpy.ndarray or None
+        Per unknown (activations, then constraint forces), DAQP's multiplier of its bound (0:
+        free): the active set a warm start begins from; None when a fallback solved it.
     """
 
     activation: np.ndarray
     constraint_force: np.ndarray
     torque: np.ndarray
     residual: np.ndarray
-    bound: np.ndarray | None = None
+    dual: np.ndarray | None = None
 
     @property
     def relative_residual(self) -> float:
@@ -80,7 +85,8 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
                       J: np.ndarray | None = None, effort_weight: float = EFFORT_WEIGHT,
                       torque_scale: float = 1.0, J_limit: np.ndarray | None = None,
                       residual_weight: np.ndarray | None = None,
-                      rest_activation: float | np.ndarray = 0.0, start: "Solution | None" = None) -> Solution:
+                      rest_activation: float | np.ndarray = 0.0, start: "Solution | None" = None,
+                      solver: str = "daqp") -> Solution:
     """Least-effort activations producing ``tau``; see the module docstring.
 
     Parameters
@@ -105,7 +111,12 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
     start
         A previous :class:`Solution` of a problem of the same shape (the last control step's):
         warm start, see the module docstring. Ignored when the shapes differ.
+    solver
+        ``"daqp"`` (the default: DAQP, falling back to BVLS) or ``"bvls"`` (SciPy's BVLS from
+        scratch alone: the reference the tests and ``benchmarks/bench_solvers.py`` compare with).
     """
+    if solver not in SOLVERS:
+        raise BiolabError(f"solver {solver!r} is not one of {SOLVERS}; give one of them")
     A = np.asarray(A, dtype=float)
     m, d = A.shape
     J = np.zeros((0, d)) if J is None else np.asarray(J, dtype=float)
@@ -121,15 +132,12 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
                           sw * np.broadcast_to(np.asarray(rest_activation, dtype=float), (m,))])
     lo = np.concatenate([lower, np.full(c, -np.inf), np.zeros(J_limit.shape[0])])
     hi = np.concatenate([np.maximum(upper, lower), np.full(J.shape[0], np.inf)])
-    x = None
-    if start is not None and start.bound is not None and start.activation.size == m:
-        # The previous active set on this step's bounds: a muscle that was ramping at its
-        # activation-dynamics limit most likely still is. When the constraint rows changed (a
-        # joint limit reached or left), the activations still start there, the forces at zero.
-        same = start.bound.size == lo.size
-        previous = np.concatenate([start.activation, start.constraint_force if same else np.zeros(lo.size - m)])
-        bound = start.bound if same else np.concatenate([start.bound[:m], np.zeros(lo.size - m, np.int8)])
-        x = _warm_bvls(design, rhs, lo, hi, np.where(bound < 0, lo, np.where(bound > 0, hi, previous)))
+    dual = None
+    if start is not None and start.dual is not None and start.activation.size == m:
+        # When the constraint rows changed (a joint limit reached or left) the muscles' part of
+        # the active set still holds; the new rows start inactive.
+        dual = start.dual if start.dual.size == lo.size else np.concatenate([start.dual[:m], np.zeros(lo.size - m)])
+    x, dual = _daqp(design, rhs, lo, hi, dual) if solver == "daqp" else (None, None)
     if x is None:
         x = lsq_linear(design, rhs, bounds=(lo, hi), method="bvls", lsq_solver="exact").x
     if not np.isfinite(x).all():
@@ -138,61 +146,32 @@ def solve_activations(A: np.ndarray, tau: np.ndarray, lower: np.ndarray, upper: 
         x = lsq_linear(design, rhs, bounds=(lo, hi), method="trf", lsq_solver="exact").x
     a, lam = x[:m], x[m:]
     residual = A.T @ a + J.T @ lam - np.asarray(tau, dtype=float)
-    bound = np.where(x <= lo, -1, np.where(x >= hi, 1, 0)).astype(np.int8)
-    return Solution(a, lam, np.asarray(tau, dtype=float), residual, bound)
+    return Solution(a, lam, np.asarray(tau, dtype=float), residual, dual)
 
 
-def _warm_bvls(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, x0: np.ndarray,
-               iterations: int | None = None) -> np.ndarray | None:
-    """``argmin ‖D x − b‖`` within ``[lo, hi]`` by the active-set iteration from ``x0``.
+def _daqp(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+          dual: np.ndarray | None) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """``argmin ‖D x − b‖`` within ``[lo, hi]`` by DAQP, warm from the multipliers ``dual``.
 
-    Each iteration solves the least-squares problem on the free variables and moves towards its
-    solution as far as the bounds allow (fixing the variables that hit one, which lowers the
-    objective monotonically), then frees the bound variable whose gradient points furthest into
-    the box.
-    Returns None when the KKT conditions are not met after ``iterations`` (default
-    :data:`WARM_ITERATIONS`; the caller falls back).
+    The unknowns are scaled to a unit diagonal of the normal matrix first (x = s y): the
+    activations' and the constraint forces' columns differ by orders of magnitude, and unscaled
+    (condition number ~1e14 on the arm) DAQP took 300-2,300 iterations to activations up to 0.6
+    from the optimum; scaled, 13-62 iterations to 1e-6 (the arm's problems, against BVLS).
+    Returns the solution (clipped into the box: DAQP meets the bounds to its primal tolerance)
+    and the scaled problem's multipliers of the bounds, or ``(None, None)`` where DAQP reports
+    no optimum.
     """
-    from scipy.linalg.lapack import dposv
+    import daqp
 
-    x = np.clip(x0, lo, hi)
-    at_lo, at_hi = x <= lo, x >= hi
-    # The normal equations once: each subproblem is then a Cholesky solve of its free block,
-    # 5-10x cheaper than an SVD least squares of the tall D (the effort rows keep the activation
-    # block positive definite; a singular block, degenerate constraint rows, takes the SVD path).
-    G, h = D.T @ D, D.T @ b
-    tol = KKT_TOL * max(1.0, float(np.abs(h).max()))
-    for _ in range(WARM_ITERATIONS if iterations is None else iterations):
-        free = ~(at_lo | at_hi)
-        while free.any():
-            fixed = ~free
-            rows = G[free]
-            # LAPACK's Cholesky solve straight: SciPy's wrappers cost more than the 100×100 solve
-            _, z, info = dposv(rows[:, free], h[free] - rows[:, fixed] @ x[fixed], overwrite_a=True, overwrite_b=True)
-            if info:
-                z = np.linalg.lstsq(D[:, free], b - D[:, fixed] @ x[fixed], rcond=None)[0]
-            xf, lf, hf = x[free], lo[free], hi[free]
-            out = (z < lf) | (z > hf)
-            if not out.any():
-                x[free] = z
-                break
-            with np.errstate(divide="ignore", invalid="ignore"):
-                room = np.where(out, np.where(z < lf, (lf - xf) / (z - xf), (hf - xf) / (z - xf)), np.inf)
-            block = int(np.argmin(room))
-            x[free] = np.clip(xf + float(np.clip(room[block], 0.0, 1.0)) * (z - xf), lf, hf)
-            # the variable that stops the step lands on its bound exactly: rounding could leave it
-            # a hair inside, and the same step would then repeat, shorter each time, for ever
-            i = np.flatnonzero(free)[block]
-            x[i] = lo[i] if z[block] < lf[block] else hi[i]
-            at_lo |= free & (x <= lo)
-            at_hi |= free & (x >= hi)
-            free = ~(at_lo | at_hi)
-        g = G @ x - h
-        violation = np.where(at_lo, -g, 0.0) + np.where(at_hi, g, 0.0)
-        worst = int(np.argmax(violation))
-        if violation[worst] <= tol:
-            return x
-        # One variable at a time (Lawson & Hanson): the subproblem then moves it into the box,
-        # so the iteration cannot cycle.
-        at_lo[worst] = at_hi[worst] = False
-    return None
+    G, f = D.T @ D, -(D.T @ b)
+    diag = np.diag(G)
+    if not np.all(diag > 0):        # an unknown that does not enter the problem: singular
+        return None, None
+    s = 1.0 / np.sqrt(diag)
+    kw = {} if dual is None else {"dual_start": dual}
+    y, _, flag, info = daqp.solve(G * s[:, None] * s[None, :], f * s, np.zeros((0, len(f))),
+                                  np.minimum(hi / s, DAQP_INF), np.maximum(lo / s, -DAQP_INF),
+                                  primal_tol=PRIMAL_TOL, dual_tol=DUAL_TOL, **kw)
+    if flag != 1 or not np.isfinite(y).all():
+        return None, None
+    return np.clip(y * s, lo, hi), np.asarray(info["lam"], dtype=float)
