@@ -403,9 +403,9 @@ class Teacher:
                                         data.efc_J_colind)
             else:
                 J[:] = data.efc_J[:data.nefc * m.nv].reshape(data.nefc, m.nv)
-        outside = np.ones(m.nv, dtype=bool)
-        outside[D] = False
-        mine = ~np.any(J[:, outside] != 0, axis=1) & np.any(J[:, D] != 0, axis=1)
+        nonzero = J != 0
+        inside = np.count_nonzero(nonzero[:, D], axis=1)   # all of a row's entries on D: it is ours
+        mine = (inside > 0) & (inside == np.count_nonzero(nonzero, axis=1))
         eq = mine & (types == int(mujoco.mjtConstraint.mjCNSTR_EQUALITY))
         limit = mine & (types == int(mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT))
         return J[eq][:, D], data.efc_aref[:data.nefc][eq], J[limit][:, D]
