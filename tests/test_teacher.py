@@ -321,6 +321,7 @@ def test_demand_is_the_problem_the_teacher_solves(arm, data):
         cmd = teacher.command(data, target, desired=True)
         np.testing.assert_array_equal(dem.torque, cmd.solution.torque)
         C, d = dem.residual_factor()
+        np.testing.assert_allclose(dem.weight @ dem.inertia @ dem.weight.T, np.eye(len(dem.torque)), atol=1e-8)
         own = np.linalg.norm(np.linalg.inv(np.linalg.cholesky(dem.inertia)) @ cmd.solution.residual) ** 2
         assert np.sum((C @ cmd.solution.activation - d) ** 2) <= own * (1 + 1e-3) + 1e-9
         if dem.limits.shape[0]:

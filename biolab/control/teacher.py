@@ -94,6 +94,9 @@ class Demand:
         ``(l, d)`` Jacobian of the joint limits the motion presses against (forces ≥ 0).
     inertia : numpy.ndarray
         ``(d, d)`` the complex's joint-space inertia; the residual is weighted by its inverse.
+    weight : numpy.ndarray
+        ``(d, d)`` ``L⁻¹`` with ``inertia = L Lᵀ`` (Cholesky): the residual's weight,
+        ``‖L⁻¹ r‖² = rᵀ inertia⁻¹ r``, factored once per state.
     lower, upper : numpy.ndarray
         ``(m,)`` the activations activation dynamics can reach in one step.
     qacc, error : numpy.ndarray
@@ -105,6 +108,7 @@ class Demand:
     constraints: np.ndarray
     limits: np.ndarray
     inertia: np.ndarray
+    weight: np.ndarray
     lower: np.ndarray
     upper: np.ndarray
     qacc: np.ndarray
@@ -123,7 +127,7 @@ class Demand:
         five-fold on myo_sim's arm. The limit forces are free in sign here; the static
         optimisation keeps them ≥ 0, so for its activations this residual is at most its own.
         """
-        Li = np.linalg.inv(np.linalg.cholesky(self.inertia))
+        Li = self.weight
         dofs = Li.shape[0]
         N = np.eye(dofs)
         B = Li @ np.vstack([self.constraints, self.limits]).T
@@ -319,12 +323,11 @@ class Teacher:
             Also solve without the activation-dynamics bounds (``Command.desired``; twice the cost).
         """
         dem = self.demand(data, target, velocity, acceleration)
-        weight = np.linalg.inv(np.linalg.cholesky(dem.inertia))
 
         # Only limits held (not left) can push back: complementarity of the limit forces.
         def solve(lo, hi, start=None):
             return solve_activations(dem.effect, dem.torque, lo, hi, dem.constraints, self.effort_weight,
-                                     J_limit=dem.limits, residual_weight=weight,
+                                     J_limit=dem.limits, residual_weight=dem.weight,
                                      rest_activation=self.rest_activation, start=start)
 
         sol = solve(dem.lower, dem.upper, self._last if self.warm_start else None)
@@ -348,7 +351,8 @@ class Teacher:
         M = np.zeros((m.nv, m.nv))
         mujoco.mj_fullM(m, data, M)
         M_D = M[np.ix_(D, D)]
-        Minv = np.linalg.inv(M_D)
+        weight = np.linalg.inv(np.linalg.cholesky(M_D))
+        Minv = weight.T @ weight
         qvel = data.qvel[D]
         xacc = a_ref + self.omega ** 2 * error + 2 * self.omega * (v_ref - jac @ qvel) - jac_dot @ qvel
         posture = self.posture_kp * (self.rest - data.qpos[self._qadr]) - self.posture_kd * qvel
@@ -366,7 +370,7 @@ class Teacher:
         gain, bias = force_affine(m, data, self.actuators)
         moments = moment_matrix(m, data)[np.ix_(self.actuators, D)]
         lower, upper = activation_bounds(m, data, self.actuators)
-        return Demand(tau - moments.T @ bias, moments * gain[:, None], J_eq, into, M_D, lower, upper, qacc, error)
+        return Demand(tau - moments.T @ bias, moments * gain[:, None], J_eq, into, M_D, weight, lower, upper, qacc, error)
 
     # -- pieces -----------------------------------------------------------------------------
     def _task(self, data, target) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
