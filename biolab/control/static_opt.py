@@ -24,7 +24,8 @@ normal equations of the least-squares problem: a dense strictly convex QP with s
 the size (50-150 unknowns) such solvers are built for. Warm start (``start=``): a controller that
 solves the same problem every 2 ms step can start from the previous step's solution, whose active
 set (the activations at a bound) rarely changes from one step to the next; DAQP then begins from
-its multipliers (``Solution.dual``) and needs a tenth of the iterations. Where DAQP does not
+its multipliers (``Solution.dual``) and needs fewer iterations (the neck's problems along a
+head turn: 0.54 ms a solve warm, 0.68 ms from scratch). Where DAQP does not
 report an optimum (a singular normal matrix: degenerate constraint rows) the problem goes to
 SciPy's BVLS (Stark & Parker 1995) from scratch, and on the rare step where that returns NaN to
 SciPy's trust-region solver. The problem is strictly convex in the activations, so all give the
@@ -43,8 +44,8 @@ from ..errors import BiolabError
 
 #: Default effort weight w (per squared activation, relative to a squared N·m of residual).
 EFFORT_WEIGHT = 1e-4
-#: DAQP's feasibility tolerances: the defaults (1e-6) leave activations 1e-8 from BVLS's optimum
-#: on the neck's problems, these 5e-10 at the same cost; bounds beyond DAQP_INF are none.
+#: DAQP's feasibility tolerances: the defaults (1e-6) left activations 1e-8 from BVLS's optimum
+#: on the neck's problems, these about 1e-9 at the same cost; bounds beyond DAQP_INF are none.
 PRIMAL_TOL, DUAL_TOL = 1e-10, 1e-12
 DAQP_INF = 1e30
 SOLVERS = ("daqp", "bvls")
@@ -65,8 +66,9 @@ class Solution:
     residual : numpy.ndarray
         ``Aᵀ a + Jᵀ λ − τ`` per degree of freedom (N·m or N).
     dual : numpy.ndarray or None
-        Per unknown (activations, then constraint forces), DAQP's multiplier of its bound (0:
-        free): the active set a warm start begins from; None when a fallback solved it.
+        Per unknown (activations, then constraint forces), DAQP's multiplier of its bound in
+        the scaled problem of ``_daqp`` (0: free): the active set a warm start begins from; None
+        when a fallback solved it.
     """
 
     activation: np.ndarray
