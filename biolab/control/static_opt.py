@@ -158,7 +158,8 @@ def _daqp(D: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
     The unknowns are scaled to a unit diagonal of the normal matrix first (x = s y): the
     activations' and the constraint forces' columns differ by orders of magnitude, and unscaled
     (condition number ~1e14 on the arm) DAQP took 300-2,300 iterations to activations up to 0.6
-    from the optimum; scaled, 13-62 iterations to 1e-6 (the arm's problems, against BVLS).
+    from the optimum (one of 12 arm problems unfinished in 10,000); scaled, 13-62 iterations to
+    1e-6 on all 12 (against BVLS).
     Returns the solution (clipped into the box: DAQP meets the bounds to its primal tolerance)
     and the scaled problem's multipliers of the bounds, or ``(None, None)`` where DAQP reports
     no optimum.
