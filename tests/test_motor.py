@@ -177,6 +177,25 @@ def test_resume_and_extend_equal_one_run(body, dataset, tmp_path):
         synthesize_motor(part, 3, MotorSynthConfig(**{**CFG.to_dict(), "noise": 0.05}), progress=False, body=body)
 
 
+@pytest.mark.slow
+def test_ray_two_workers_equal_one_process(dataset, tmp_path):
+    import os
+    import sys
+
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False,
+             runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(sys.path)}})
+    try:
+        out = synthesize_motor(tmp_path / "ray", 3, CFG, progress=False, ray_address="local", workers=2)
+    finally:
+        ray.shutdown()
+    a, b = _arrays(dataset), _arrays(out)
+    for k in LAYOUT.arrays:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert zarr.open_group(str(out)).attrs["n"] == 3
+
+
 def test_neck_refused_with_reason(capsys, tmp_path):
     assert main(["synth", "motor", "--complex", "neck", "--n", "1", "-o", str(tmp_path / "x")]) == 2
     assert "position targets" in capsys.readouterr().err

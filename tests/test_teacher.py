@@ -291,6 +291,34 @@ def test_teacher_reaches_with_the_bodys_left_arm(body):
     assert s["relative_residual_median"] < 0.05, s
 
 
+def test_a_raised_thigh_sinks_and_the_seated_leg_holds(body):
+    from biolab.control.evaluate import HOLD_TOLERANCE_M, holds
+    from biolab.control.workspace import satisfy_joint_equalities
+
+    m, d = body.model, body.data
+    body.reset()
+    assert holds(body, "right_leg")
+    body.reset()
+    g = body.group("right_leg")
+    for name, value in (("hip_flexion_r", 1.63), ("knee_angle_r", 0.1)):    # the thigh 93° up, the knee straight
+        d.qpos[m.joint(name).qposadr[0]] = value
+    satisfy_joint_equalities(m, d)
+    mujoco.mj_forward(m, d)
+    start = d.site_xpos[g.end_effector_site].copy()
+    assert not holds(body, "right_leg")
+    assert np.linalg.norm(d.site_xpos[g.end_effector_site] - start) > 3 * HOLD_TOLERANCE_M
+
+
+def test_teacher_kicks_to_targets_the_leg_can_hold(body):
+    # Drawn from the whole range, half these targets were out of the muscles' reach (ends 0.1-8.3
+    # cm off, median 4.0, on this seed): the hold check is what keeps them out.
+    report = reach_trials(body, "right_leg", n=6, seed=2)
+    s = report.summary()
+    assert s["distance_median_m"] > 0.2, s
+    assert s["final_error_median_m"] < 0.03, s       # the foot's DNN bar (3 cm) met by the teacher
+    assert max(report.final_error) < 0.05, s
+
+
 def test_teacher_rejects_bad_input(arm, data):
     acts = muscle_actuators(arm)
     with pytest.raises(BiolabError, match="not a site"):

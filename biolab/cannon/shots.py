@@ -5,9 +5,10 @@ Shot ``k`` of a run draws everything from ``numpy.random.default_rng([seed, k])`
 1. the complex it is aimed at (:data:`AIM_SHARES`: arms more often than legs, as in the paper's
    Fig. 8, where the arms do most of the catching);
 2. the point the ball's flight passes through: where that complex's end effector is in a
-   random reachable posture (:func:`biolab.control.evaluate.draw_start_and_target`, the
-   targets of the reaching trials), redrawn until it lies at least :data:`FRONT_M` in front
-   of the eyes (a ball aimed beside or behind the shoulder would pass the head first);
+   random posture (:func:`biolab.control.evaluate.draw_start_and_target`, the targets of the
+   reaching trials without their check that the muscles can hold the posture: a ball is met on
+   the way), redrawn until it lies at least :data:`FRONT_M` in front of the eyes (a ball aimed
+   beside or behind the shoulder would pass the head first);
 3. the flight time to that point, uniform in ``flight_time_s``; with the muzzle's position and
    gravity it fixes the launch velocity (the unique drag-free parabola), so speeds and
    directions are random too (3.3-5.4 m/s over 100 shots from the default cannon, 2.5 m ahead of the head;
@@ -84,7 +85,7 @@ def draw_shot(body, seed: int, index: int, flight_time_s=FLIGHT_TIME_S) -> Shot:
     eyes_y = body.head_pose()[1, 3]
     for _ in range(100):
         try:
-            point = draw_start_and_target(body, aim, rng)
+            point = draw_start_and_target(body, aim, rng, held=False)
         except BiolabError:        # a leg's rare run of 100 postures in the floor: draw again
             continue
         if point[1] <= eyes_y - FRONT_M:

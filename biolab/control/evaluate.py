@@ -21,6 +21,17 @@ from .workspace import sample_posture
 REACH_DURATION_S = 0.6
 SETTLE_S = 1.0
 SPANS = {"left_arm": (0.3, 0.7), "right_arm": (0.3, 0.7), "left_leg": (0.0, 1.0), "right_leg": (0.0, 1.0)}
+#: The reachable workspace is where the complex's muscles can hold the end effector: a target
+#: posture is kept when a teacher holding it from rest (zero activations, the posture as its
+#: rest posture) leaves the end effector within HOLD_TOLERANCE_M after HOLD_S, and drawn again
+#: otherwise, up to HOLD_ATTEMPTS times. The legs' muscles cannot hold about two thirds of the
+#: postures of their whole ranges (seated, a thigh raised off the stool sinks: hip flexion needs
+#: up to 85 N·m, myo_sim's flexors give about 50 near 90°); the arms' hold every one drawn (30 of
+#: 30, within 0.03 cm), so the check, a third of a trial's cost, is made for the legs only.
+HOLD_S = 0.5
+HOLD_TOLERANCE_M = 0.015
+HOLD_ATTEMPTS = 50
+HOLD_CHECKED = ("left_leg", "right_leg")
 
 
 @dataclass
@@ -69,14 +80,43 @@ def draw_posture(body, group: str, rng: np.random.Generator) -> None:
     sample_posture(body.model, body.data, body.group(group).joints, rng, span=SPANS[group])
 
 
-def draw_start_and_target(body, group: str, rng: np.random.Generator) -> np.ndarray:
-    """Draw a reachable target, then put ``group`` at rest in a second random posture; the target.
+def holds(body, group: str) -> bool:
+    """Whether ``group``'s muscles hold its end effector where the current posture puts it
+    (:data:`HOLD_S`, :data:`HOLD_TOLERANCE_M`); the state is left as the hold ends."""
+    from .policy import MOTOR_TONE
 
-    The target is the end effector's position in a random posture of the group
-    (:func:`draw_posture`), so it is reachable; the start is the next draw from ``rng``.
-    """
-    draw_posture(body, group, rng)
-    target = body.data.site_xpos[body.group(group).end_effector_site].copy()
+    m, d = body.model, body.data
+    g = body.group(group)
+    target = d.site_xpos[g.end_effector_site].copy()
+    teacher = Teacher(m, g.actuators, g.joints, g.end_effector_site, rest=d.qpos[m.jnt_qposadr[g.joints]].copy(),
+                      rest_activation=MOTOR_TONE, warm_start=True)
+    tone, neck = body.neck_tone(), body.group("neck").actuators
+    d.act[m.actuator_actadr[neck]] = tone
+    for _ in range(int(round(HOLD_S / m.opt.timestep))):
+        d.ctrl[neck] = tone
+        teacher.step(d, target)
+    return bool(np.linalg.norm(d.site_xpos[g.end_effector_site] - target) <= HOLD_TOLERANCE_M)
+
+
+def draw_target(body, group: str, rng: np.random.Generator, held: bool = True) -> np.ndarray:
+    """A reachable target of ``group``: its end effector's position in a random posture
+    (:func:`draw_posture`) that, with ``held``, its muscles can hold (:func:`holds`, for the
+    complexes in :data:`HOLD_CHECKED`)."""
+    from ..errors import BiolabError
+
+    site = body.group(group).end_effector_site
+    for _ in range(HOLD_ATTEMPTS):
+        draw_posture(body, group, rng)
+        target = body.data.site_xpos[site].copy()
+        if not held or group not in HOLD_CHECKED or holds(body, group):
+            return target
+    raise BiolabError(f"no posture of {group} its muscles can hold in {HOLD_ATTEMPTS} draws")
+
+
+def draw_start_and_target(body, group: str, rng: np.random.Generator, held: bool = True) -> np.ndarray:
+    """Draw a reachable target (:func:`draw_target`), then put ``group`` at rest in a second random
+    posture (:func:`draw_posture`, the next draws from ``rng``: held or not); the target."""
+    target = draw_target(body, group, rng, held)
     draw_posture(body, group, rng)
     return target
 
@@ -118,9 +158,10 @@ def reach_trials(body, group: str, n: int = 10, seed: int = 0, duration: float =
 
     Each trial draws a target posture and a start posture of the group's joints
     (:func:`~biolab.control.sample_posture`, shoulder rhythm and knee couplings satisfied,
-    clear of contacts), puts the body in the start posture at rest with the neck at its tone,
-    then follows a minimum-jerk path of ``duration`` seconds to the target's end-effector
-    position and holds it; the error is measured ``settle`` seconds after the start.
+    clear of contacts; a leg's target posture one its muscles can hold, :func:`draw_target`),
+    puts the body in the start posture at rest with the neck at its tone, then follows a
+    minimum-jerk path of ``duration`` seconds to the target's end-effector position and holds
+    it; the error is measured ``settle`` seconds after the start.
 
     Parameters
     ----------

@@ -36,7 +36,7 @@ def cmd_synth_motor(args) -> None:
     cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, noise=args.noise,
                            push_share=args.push_share, executor=args.executor)
     try:
-        synthesize_motor(args.output, args.n, cfg)
+        synthesize_motor(args.output, args.n, cfg, ray_address=args.ray, workers=args.workers)
     except KeyboardInterrupt:
         print(f"biolab: {open_dataset(args.output, layout=LAYOUT).attrs['n']} trials complete in {args.output}; "
               "run the same command to resume", file=sys.stderr)
@@ -70,6 +70,12 @@ def cmd_synth_limb(args) -> None:
           f"fixation error median left {fix[0]:.2f} deg, right {fix[1]:.2f} deg ({group.attrs['foveation']['mode']} foveation)")
 
 
+def _ray_arguments(p) -> None:
+    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="shard chunks over Ray: alone, start Ray on this machine; or a cluster address")
+    p.add_argument("--workers", type=int, help="Ray workers, one CPU each (default: the cluster's CPUs)")
+
+
 def add_commands(sub) -> None:
     """Add ``synth foveation``, ``synth motor`` and ``synth limb`` to the ``biolab`` parser."""
     from .foveation import DEFAULT_CHUNK
@@ -89,9 +95,7 @@ def add_commands(sub) -> None:
     p.add_argument("--chunk", type=int, default=DEFAULT_CHUNK, help=f"pairs per chunk (default {DEFAULT_CHUNK})")
     p.add_argument("--scene", default=DEFAULT_SCENE, help="scene with a sphere 'target' (default foveation)")
     p.add_argument("--variant", default="rgb", help="Mitsuba variant or mode (default rgb)")
-    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
-                   help="shard chunks over Ray: alone, start Ray on this machine; or a cluster address")
-    p.add_argument("--workers", type=int, help="Ray render workers (default: the cluster's CPUs)")
+    _ray_arguments(p)
     p.set_defaults(func=cmd_synth_foveation)
 
     from .motor import COMPLEXES, DEFAULT_CHUNK as MOTOR_CHUNK, DEFAULTS as MOTOR
@@ -110,6 +114,7 @@ def add_commands(sub) -> None:
     p.add_argument("--executor", metavar="MODEL", default=None,
                    help="a trained voluntary DNN (OUT/voluntary/model.pt) drives the trials this run adds, the "
                         "teacher labels them (DAgger); default: the teacher drives")
+    _ray_arguments(p)
     p.set_defaults(func=cmd_synth_motor)
 
     from .limb import COMPLEXES as LIMBS, DEFAULTS as LIMB

@@ -1,15 +1,19 @@
-"""Sharding the synthesis over a Ray cluster: one render actor per CPU, chunks as tasks.
+"""Sharding a synthesis over a Ray cluster: one actor per CPU, chunks as tasks.
 
-Each actor builds its :class:`~biolab.data.synthesis.PairRenderer` once (one kernel) and renders
-whole chunks; the driver writes them as they arrive (the store commits only the contiguous
-prefix). Chunks depend only on ``(seed, k)``, so the dataset equals a single-process one.
+Each actor builds its chunk maker once (a renderer and its kernel, or a body and its teacher)
+and makes whole chunks; the driver writes them as they arrive and commits only the contiguous
+prefix. Chunks depend only on ``(seed, k)``, so the dataset equals a single-process one.
+
+A chunk maker comes from a *factory*: a picklable callable without arguments (a module-level
+function bound with :func:`functools.partial`) that returns ``make(k, rows) -> arrays``. The
+factory runs inside the actor, so nothing heavy crosses the wire but the chunks.
 """
 
 from __future__ import annotations
 
 from collections import deque
 
-from ..errors import BiolabError
+from ..errors import BiolabError, check_range
 
 
 def _init(address: str):
@@ -30,35 +34,35 @@ def _init(address: str):
 
 
 class _Worker:
-    """A Ray actor holding one renderer (one Dr.Jit thread: one CPU each)."""
+    """A Ray actor holding one chunk maker, on one CPU."""
 
-    def __init__(self, cfg_dict: dict):
-        import drjit as dr
+    def __init__(self, factory):
+        import torch
+        from threadpoolctl import threadpool_limits
 
-        from .foveation import SynthConfig
-
-        dr.set_thread_count(1)
-        self.cfg = SynthConfig.from_dict(cfg_dict)
-        self.renderer = self.cfg.renderer()
-
-    def features(self) -> int:
-        return self.renderer.features
+        # The actor has one CPU: library worker threads would only compete with the other actors.
+        self._limits = threadpool_limits(1)
+        torch.set_num_threads(1)
+        self.make = factory()
 
     def chunk(self, k: int, rows: int):
-        from .foveation import make_chunk
-
-        return k, make_chunk(self.cfg, self.renderer, k, rows)
+        return k, self.make(k, rows)
 
 
-def _actors(ray, cfg, workers: int | None):
+def check_workers(workers: int | None) -> int | None:
+    """``workers`` if it is a valid actor count or None (the cluster's CPUs); else a one-line error."""
+    return None if workers is None else check_range("synth", "workers", workers, 1, 1 << 16, integer=True)
+
+
+def _actors(ray, factory, workers: int | None):
     if workers is None:
         workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
     cls = ray.remote(num_cpus=1)(_Worker)
-    return [cls.remote(cfg.to_dict()) for _ in range(workers)]
+    return [cls.remote(factory) for _ in range(workers)]
 
 
 def features_of(cfg) -> int:
-    """Values per ONV of ``cfg``'s retina (made here: no Ray needed)."""
+    """Values per ONV of a foveation ``cfg``'s retina (made here: no Ray needed)."""
     from ..eye import Binocular
     from ..backend import is_spectral, use_variant
 
@@ -67,23 +71,23 @@ def features_of(cfg) -> int:
     return left.retina.n * (1 if is_spectral() else 3)
 
 
-def run_chunks(cfg, chunks: list[int], rows: dict, address: str = "local", workers: int | None = None):
+def run_chunks(factory, chunks: list[int], rows: dict, address: str = "local", workers: int | None = None):
     """Yield ``(k, arrays)`` for every chunk in ``chunks``, in completion order.
 
     Parameters
     ----------
-    cfg:
-        The :class:`~biolab.data.foveation.SynthConfig`.
+    factory:
+        Builds the chunk maker in each actor (module docstring).
     chunks, rows:
         The chunk indices to make and the number of rows of each.
     address:
         ``"local"`` (start Ray here) or a cluster address.
     workers:
-        Render actors (default: the cluster's CPUs); at most two chunks wait per actor, which
-        bounds the driver's memory.
+        Actors (default: the cluster's CPUs); at most two chunks wait per actor, which bounds
+        the driver's memory.
     """
     ray = _init(address)
-    actors = _actors(ray, cfg, workers)
+    actors = _actors(ray, factory, workers)
     todo = deque(chunks)
     pending = {}
     try:
@@ -103,3 +107,18 @@ def run_chunks(cfg, chunks: list[int], rows: dict, address: str = "local", worke
     finally:
         for a in actors:
             ray.kill(a)
+
+
+def write_chunks(writer, factory, first: int, n: int, chunk: int, address: str = "local",
+                 workers: int | None = None) -> None:
+    """Make chunks ``first, first + 1, …`` of an ``n``-row dataset over Ray and hand each to
+    ``writer`` (a :class:`~biolab.data.store.ChunkWriter`) as it arrives, committing the rows of
+    the contiguous prefix of chunks that have arrived."""
+    chunks = list(range(first, -(-n // chunk)))
+    rows = {k: min(chunk, n - k * chunk) for k in chunks}
+    committed, arrived = first, set()
+    for k, data in run_chunks(factory, chunks, rows, address, workers):
+        arrived.add(k)
+        while committed in arrived:
+            committed += 1
+        writer.put(k, data, min(n, committed * chunk))

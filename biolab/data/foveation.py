@@ -10,6 +10,7 @@ sample index).
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -103,6 +104,17 @@ class SynthConfig:
         return cls(**{**d, "ranges": TargetRanges.from_dict(d["ranges"])})
 
 
+def chunk_maker(cfg_dict: dict):
+    """``make(k, rows)`` of a Ray actor: one renderer, on one Dr.Jit thread
+    (:mod:`biolab.data.distributed`)."""
+    import drjit as dr
+
+    dr.set_thread_count(1)
+    cfg = SynthConfig.from_dict(cfg_dict)
+    renderer = cfg.renderer()
+    return lambda k, rows: make_chunk(cfg, renderer, k, rows)
+
+
 def make_chunk(cfg: SynthConfig, renderer: PairRenderer, k: int, rows: int | None = None) -> dict:
     """Chunk ``k``'s arrays (its first ``rows`` pairs; all ``cfg.chunk`` by default).
 
@@ -154,6 +166,10 @@ def synthesize(out, n: int, cfg: SynthConfig = SynthConfig(), ray_address: str |
     from tqdm.auto import tqdm
 
     n = check_range("synth", "n", n, 1, 10**10, integer=True)
+    if ray_address is not None:
+        from .distributed import check_workers
+
+        check_workers(workers)
     if ray_address is None:
         renderer = renderer or cfg.renderer()
         features = renderer.features
@@ -165,24 +181,18 @@ def synthesize(out, n: int, cfg: SynthConfig = SynthConfig(), ray_address: str |
     if done >= n:
         return Path(out)
     first = done // cfg.chunk        # a partial last chunk of an earlier, smaller run is redone
-    chunks = list(range(first, -(-n // cfg.chunk)))
-    rows = {k: min(cfg.chunk, n - k * cfg.chunk) for k in chunks}
     bar = tqdm(total=n, initial=first * cfg.chunk, unit="pair", desc="synth foveation", disable=not progress,
                smoothing=0.1)
     writer = store.ChunkWriter(group, on_done=lambda k, m: bar.update(m))
     try:
         if ray_address is None:
-            for k in chunks:
-                writer.put(k, make_chunk(cfg, renderer, k, rows[k]), k * cfg.chunk + rows[k])
+            for k in range(first, -(-n // cfg.chunk)):
+                rows = min(cfg.chunk, n - k * cfg.chunk)
+                writer.put(k, make_chunk(cfg, renderer, k, rows), k * cfg.chunk + rows)
         else:
-            from .distributed import run_chunks
+            from .distributed import write_chunks
 
-            committed, arrived = first, set()
-            for k, data in run_chunks(cfg, chunks, rows, ray_address, workers):
-                arrived.add(k)
-                while committed in arrived:   # n covers only a contiguous run of chunks
-                    committed += 1
-                writer.put(k, data, min(n, committed * cfg.chunk))
+            write_chunks(writer, partial(chunk_maker, cfg.to_dict()), first, n, cfg.chunk, ray_address, workers)
     finally:
         # On an interrupt the chunk in flight still completes (and is committed) before exiting.
         writer.close()

@@ -57,6 +57,7 @@ the same sequence of commands gives the same dataset.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -308,8 +309,19 @@ def _executor_index(group, entry) -> int:
     return executors.index(entry)
 
 
+def chunk_maker(cfg_dict: dict, executor_index: int):
+    """``make(k, rows)`` of a Ray actor: its own body, teacher and executor
+    (:mod:`biolab.data.distributed`)."""
+    from ..body import build_body
+
+    cfg = MotorSynthConfig(**cfg_dict)
+    body = build_body()
+    executor, _ = _load_executor(cfg, body)
+    return lambda k, rows: make_chunk(cfg, body, k, rows, executor=executor, executor_index=executor_index)
+
+
 def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), progress: bool = True,
-                     body=None) -> Path:
+                     body=None, ray_address: str | None = None, workers: int | None = None) -> Path:
     """Make (or resume, or extend) the motor dataset of ``n`` trials at ``out``.
 
     Parameters
@@ -321,9 +333,15 @@ def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), pr
     cfg:
         The synthesis configuration.
     progress:
-        Show a tqdm bar (trials, rate, ETA).
+        Show a tqdm bar (trials, rate, ETA; with Ray it moves a chunk at a time).
     body:
         A :func:`~biolab.body.build_body` body to reuse (default: a new one).
+    ray_address:
+        None: synthesize in this process. ``"local"``: start Ray on this machine's cores.
+        Otherwise the address of a running Ray cluster. Each actor builds its own body; the
+        dataset equals the single-process one.
+    workers:
+        Ray actors (default: the cluster's CPUs).
 
     Returns
     -------
@@ -336,6 +354,10 @@ def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), pr
     from ..body import build_body
 
     n = check_range("synth motor", "n", n, 1, 10**8, integer=True)
+    if ray_address is not None:
+        from .distributed import check_workers
+
+        check_workers(workers)
     body = body or build_body()
     executor, entry = _load_executor(cfg, body)
     group, done = store.create_or_resume(out, n, cfg.attrs(body), LAYOUT)
@@ -345,13 +367,19 @@ def synthesize_motor(out, n: int, cfg: MotorSynthConfig = MotorSynthConfig(), pr
     first = done // cfg.chunk        # a partial last chunk of an earlier, smaller run is redone
     bar = tqdm(total=n, initial=first * cfg.chunk, unit="trial", desc=f"synth motor {cfg.complex}",
                disable=not progress, smoothing=0.1)
-    writer = store.ChunkWriter(group)
+    writer = store.ChunkWriter(group, on_done=None if ray_address is None else lambda k, m: bar.update(m))
     try:
-        # The teacher's matrices have 50-100 rows: BLAS worker threads only spin (2.5x slower on 2 cores).
-        with threadpool_limits(1, user_api="blas"):
-            for k in range(first, -(-n // cfg.chunk)):
-                rows = min(cfg.chunk, n - k * cfg.chunk)
-                writer.put(k, make_chunk(cfg, body, k, rows, lambda: bar.update(1), executor, index), k * cfg.chunk + rows)
+        if ray_address is None:
+            # The teacher's matrices have 50-100 rows: BLAS worker threads only spin (2.5x slower on 2 cores).
+            with threadpool_limits(1, user_api="blas"):
+                for k in range(first, -(-n // cfg.chunk)):
+                    rows = min(cfg.chunk, n - k * cfg.chunk)
+                    writer.put(k, make_chunk(cfg, body, k, rows, lambda: bar.update(1), executor, index),
+                               k * cfg.chunk + rows)
+        else:
+            from .distributed import write_chunks
+
+            write_chunks(writer, partial(chunk_maker, cfg.to_dict(), index), first, n, cfg.chunk, ray_address, workers)
     finally:
         # On an interrupt the chunk in flight still completes (and is committed) before exiting.
         writer.close()

@@ -64,7 +64,8 @@ def draw_reach(body, group: str, rng: np.random.Generator) -> Reach:
     """A random reachable target and start posture, drawn as :func:`biolab.control.reach_trials` draws them.
 
     The target is where the end effector is in a posture from :func:`~biolab.control.sample_posture`
-    (the middle of the arm joints' ranges, the legs' whole range clear of contacts); the start
+    (the middle of the arm joints' ranges, the legs' whole range clear of contacts, in a posture
+    the leg's muscles can hold: :func:`~biolab.control.evaluate.draw_target`); the start
     posture is a second draw. The same generator state gives the same trial as ``reach_trials``.
     """
     target = draw_start_and_target(body, check_limb(group, "reach"), rng)

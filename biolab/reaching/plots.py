@@ -85,10 +85,20 @@ def plot_final_errors(reports: ReachReport | Sequence[ReachReport], bins: int = 
 def _histogram(ax, report: ReachReport, bins: int) -> None:
     err = 100 * np.asarray(report.final_error)
     edges = np.geomspace(max(err.min(), 1e-2) / 1.2, max(err.max(), 1e-2) * 1.2, bins + 1)
-    from matplotlib.ticker import MaxNLocator
+    from matplotlib.ticker import FuncFormatter, MaxNLocator, NullFormatter
 
     ax.hist(err, bins=edges, color="0.35")
     ax.set_xscale("log")
+    # Over a decade or two matplotlib labels every minor tick in 2×10⁻¹ notation, and the labels
+    # overlap: plain 1-2-5 ticks instead.
+    for mantissas in ([1, 2, 5], range(1, 10)):      # every digit when the errors span less than 2.5×
+        ticks = (10.0 ** np.arange(-2, 3)[:, None] * np.array(mantissas)).ravel()
+        ticks = ticks[(ticks >= edges[0]) & (ticks <= edges[-1])]
+        if len(ticks) >= 3:
+            break
+    ax.set_xticks(ticks)
+    ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     median = float(np.median(err))
     ax.axvline(median, color="tab:red", lw=1.2, label=f"median {median:.1f} cm")
