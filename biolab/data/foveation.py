@@ -166,16 +166,13 @@ def synthesize(out, n: int, cfg: SynthConfig = SynthConfig(), ray_address: str |
     from tqdm.auto import tqdm
 
     n = check_range("synth", "n", n, 1, 10**10, integer=True)
-    if ray_address is not None:
-        from .distributed import check_workers
-
-        check_workers(workers)
     if ray_address is None:
         renderer = renderer or cfg.renderer()
         features = renderer.features
     else:
-        from .distributed import features_of
+        from .distributed import check_workers, features_of
 
+        check_workers(workers)
         features = features_of(cfg)
     group, done = store.create_or_resume(out, n, cfg.attrs(features))
     if done >= n:
