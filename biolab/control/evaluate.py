@@ -27,7 +27,7 @@ SPANS = {"left_arm": (0.3, 0.7), "right_arm": (0.3, 0.7), "left_leg": (0.0, 1.0)
 #: otherwise, up to HOLD_ATTEMPTS times. The legs' muscles cannot hold about two thirds of the
 #: postures of their whole ranges (seated, a thigh raised off the stool sinks: hip flexion needs
 #: up to 85 N·m, myo_sim's flexors give about 50 near 90°); the arms' hold every one drawn (30 of
-#: 30, within 0.03 cm), so the check, a third of a trial's cost, is made for the legs only.
+#: 30, within 0.03 cm), so the check, half a trial's simulation per draw, is made for the legs only.
 HOLD_S = 0.5
 HOLD_TOLERANCE_M = 0.015
 HOLD_ATTEMPTS = 50
