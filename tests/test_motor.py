@@ -69,11 +69,12 @@ def test_dataset_contents(dataset):
     a = _arrays(dataset)
     attrs = dict(zarr.open_group(str(dataset)).attrs)
     f = attrs["features"]
-    assert attrs["format"] == "biolab.motor/3" and attrs["n"] == 3
+    assert attrs["format"] == "biolab.motor/4" and attrs["n"] == 3
     assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126)
     assert a["delta"].shape == a["desired"].shape == (3, 80, 63)
     assert f["dofs"] == 38 and f["factor_every"] == 2 and f["factor_steps"] == 40
     assert a["torque"].shape == (3, 40, 38) and a["factor"].shape == (3, 40, 38, 64)
+    assert a["limits"].shape == (3, 40, 38, 38)
     assert a["desired"].min() >= -1e-6 and a["desired"].max() <= 1 + 1e-6
     assert f["hold_step"] == 50
     # The discrepancy at step 0 is zero (the plan starts at the effector) and the activations column
@@ -89,28 +90,42 @@ def test_dataset_contents(dataset):
     assert np.all(np.linalg.norm(a["push"], axis=1) >= 5.0)       # push_share = 1
 
 
-def _objective_gradient(factor, a, w, rest):
+def _objective_gradient(factor, limits, a, w, rest):
+    """The gradient of ``min_{μ ≥ 0} ‖C a − d + B μ‖² + w ‖a − a_rest‖²`` (μ by SciPy's NNLS)."""
+    from scipy.optimize import nnls
+
     C, d = factor[..., :-1].astype(np.float64), factor[..., -1].astype(np.float64)
-    return 2 * np.einsum("...ji,...j->...i", C, np.einsum("...ij,...j->...i", C, a) - d) + 2 * w * (a - rest)
+    r = np.einsum("...ij,...j->...i", C, a) - d
+    flat_r, flat_B = r.reshape(-1, r.shape[-1]), limits.reshape(-1, *limits.shape[-2:]).astype(np.float64)
+    for i in range(len(flat_r)):
+        used = np.flatnonzero(np.abs(flat_B[i]).sum(0))
+        if used.size:
+            width = used[-1] + 1
+            mu = nnls(flat_B[i][:, :width], -flat_r[i])[0]
+            flat_r[i] = flat_r[i] + flat_B[i][:, :width] @ mu
+    return 2 * np.einsum("...ji,...j->...i", C, flat_r.reshape(r.shape)) + 2 * w * (a - rest)
 
 
 def test_recorded_problem_is_the_one_the_labels_solve(dataset):
     """The labels (the teacher's desired activations) minimise the recorded objective
-    ``‖C a − d‖² + w ‖a − a_rest‖²`` over [0, 1]: its projected gradient vanishes at them. The
+    ``min_{μ ≥ 0} ‖C a − d + B μ‖² + w ‖a − a_rest‖²`` over [0, 1]: its projected gradient
+    vanishes at them. The
     same check against the next step's labels fails by orders of magnitude, so the factor is
     recorded at the step it belongs to."""
     a, attrs = _arrays(dataset), dict(zarr.open_group(str(dataset)).attrs)
     w, rest = attrs["teacher_effort_weight"], attrs["teacher_tone"]
     assert (w, rest) == (1e-4, MOTOR_TONE)
-    factor, labels = a["factor"], a["desired"][:, ::2].astype(np.float64)
+    factor, limits, labels = a["factor"], a["limits"], a["desired"][:, ::2].astype(np.float64)
+    assert np.abs(limits).sum(-2).any(-1).mean() > 0.2          # the reaches press joint limits
 
-    def kkt(y, f):
-        g = _objective_gradient(f, y, w, rest)
+    def kkt(y, f, B):
+        g = _objective_gradient(f, B, y, w, rest)
         g = np.where(((y <= 1e-6) & (g > 0)) | ((y >= 1 - 1e-6) & (g < 0)), 0.0, g)   # a bound holds it
-        scale = np.linalg.norm(_objective_gradient(f, np.full_like(y, rest), w, rest), axis=-1)
+        scale = np.linalg.norm(_objective_gradient(f, B, np.full_like(y, rest), w, rest), axis=-1)
         return np.linalg.norm(g, axis=-1) / scale
 
-    here, next_step = kkt(labels[:, :-1], factor[:, :-1]), kkt(labels[:, 1:], factor[:, :-1])
+    here = kkt(labels[:, :-1], factor[:, :-1], limits[:, :-1])
+    next_step = kkt(labels[:, 1:], factor[:, :-1], limits[:, :-1])
     assert np.median(here) < 1e-5 and np.percentile(here, 90) < 1e-3, (np.median(here), np.percentile(here, 90))
     assert np.median(next_step) > 1e-2
     # d is the torque in the factor's metric: a zero torque would make d zero.
@@ -131,18 +146,18 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     assert model.bounded and model.meta["eye"] == "coordination"
     data = MotorData(dataset, "coordination")
     split = data.split(0, 0.34)
-    x, y, f = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
-    assert x.shape == (80, 114) and y.shape == (80, 63) and f.shape == (80, 38, 64)
+    x, y, f, B = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
+    assert x.shape == (80, 114) and y.shape == (80, 63) and f.shape == (80, 38, 64) and B.shape == (80, 38, 38)
     with torch.no_grad():
         a = model(torch.from_numpy(x))
     assert 0 < a.min() and a.max() < 1
-    f = torch.from_numpy(f)
+    f, B = torch.from_numpy(f), torch.from_numpy(B)
     tone = torch.full_like(a, MOTOR_TONE)
     # The objective is the static optimisation's relative to the tone's, sample by sample.
-    np.testing.assert_allclose(data.objective(tone, None, f).numpy(), 1.0, rtol=1e-6)
-    np.testing.assert_allclose(data.objective(a, None, f).numpy(),
-                               (data.static_objective(a, f) / data.static_objective(tone, f)).numpy(), rtol=1e-6)
-    teacher = float(data.objective(torch.from_numpy(y), None, f).mean())
+    np.testing.assert_allclose(data.objective(tone, None, f, B).numpy(), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(data.objective(a, None, f, B).numpy(),
+                               (data.static_objective(a, f, B) / data.static_objective(tone, f, B)).numpy(), rtol=1e-6)
+    teacher = float(data.objective(torch.from_numpy(y), None, f, B).mean())
     log = read_log(tmp_path / "c" / "log.csv")
     assert teacher < log[-1]["train_loss"] < 0.3 < log[0]["train_loss"], (teacher, log[-1]["train_loss"])
     assert abs(model.meta["best"]["val_mse"] - min(r["val_mse"] for r in log)) < 1e-9
@@ -155,13 +170,42 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
         fit(dataset, tmp_path / "k", eye="coordination", label_knee=0.1, epochs=1, val_fraction=0.34, progress=False)
 
 
+def test_limit_forces_push_and_never_pull(dataset):
+    """:func:`~biolab.train.motor.limit_forces` is SciPy's NNLS on the recorded steps, and a limit
+    cancels a residual it can push against but not one it would have to pull."""
+    import torch
+    from scipy.optimize import nnls
+
+    from biolab.train.motor import limit_forces
+
+    a = _arrays(dataset)
+    C, d = a["factor"][..., :-1].reshape(-1, 38, 63), a["factor"][..., -1].reshape(-1, 38)
+    B = a["limits"].reshape(-1, 38, 38).astype(np.float64)
+    act = np.random.default_rng(0).uniform(0, 1, (len(C), 63))
+    r = np.einsum("nij,nj->ni", C, act) - d
+    cut, mu = limit_forces(torch.from_numpy(B), torch.from_numpy(r))
+    got = np.sum((r + np.einsum("nij,nj->ni", cut.numpy(), mu.numpy())) ** 2, axis=-1)
+    want = np.array([nnls(b[:, :cut.shape[-1]], -x)[1] ** 2 for b, x in zip(B, r)])
+    pressed = np.abs(B).sum(-2).any(-1)
+    assert pressed.sum() >= 20 and mu.min() >= 0
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)
+    # At random activations some pressed limits take part of the residual, others would have to pull.
+    took = want[pressed] < np.sum(r[pressed] ** 2, axis=-1) * (1 - 1e-9)
+    assert 0 < took.sum() < pressed.sum(), (took.sum(), pressed.sum())
+    b = torch.zeros(1, 3, 3, dtype=torch.float64)
+    b[0, 0, 0] = 2.0
+    for residual, left in (([-1.0, 1.0, 0.0], 1.0), ([1.0, 1.0, 0.0], 2.0)):
+        cut, mu = limit_forces(b, torch.tensor([residual], dtype=torch.float64))
+        assert float(((torch.tensor(residual) + cut[0] @ mu[0]) ** 2).sum()) == pytest.approx(left)
+
+
 def test_an_older_format_is_refused_with_the_command_that_makes_a_new_one(dataset, tmp_path):
     import shutil
 
     old = tmp_path / "old"
     shutil.copytree(dataset, old)
-    zarr.open_group(str(old)).attrs["format"] = "biolab.motor/2"
-    with pytest.raises(BiolabError, match=r"expected 'biolab.motor/3'; make one with `biolab synth motor"):
+    zarr.open_group(str(old)).attrs["format"] = "biolab.motor/3"
+    with pytest.raises(BiolabError, match=r"expected 'biolab.motor/4'; make one with `biolab synth motor"):
         fit(old, tmp_path / "run", eye="coordination", epochs=1, progress=False)
 
 
@@ -341,9 +385,34 @@ def test_dagger_chunks_are_driven_by_the_network_and_labelled_by_the_teacher(bod
                      "--executor", str(bad)]) == 2
         assert message in capsys.readouterr().err
         assert not (tmp_path / "new").exists()                            # refused before anything is made
-    with pytest.raises(BiolabError, match="not a right_arm voluntary motor DNN"):
+    with pytest.raises(BiolabError, match="not a right_arm voluntary or coordination motor DNN"):
         synthesize_motor(tmp_path / "other", 1, MotorSynthConfig(complex="right_arm", executor=str(paths["voluntary"])),
                          progress=False, body=body)
+
+
+def test_a_coordination_dnn_drives_dagger_chunks_and_the_teacher_poses_their_problems(body, dataset, tmp_path):
+    import shutil
+
+    from biolab.control import CoordinationPolicy
+    from biolab.data.motor import make_chunk
+
+    path = fit_motor(dataset, tmp_path / "run", voluntary=False, coordination=True, epochs=1, batch=64,
+                     val_fraction=0.34, progress=False, net={"hidden": [16]})["coordination"]
+    data = tmp_path / "data"
+    shutil.copytree(dataset, data)
+    synthesize_motor(data, 4, MotorSynthConfig(**{**CFG.to_dict(), "executor": str(path)}), progress=False, body=body)
+    got = _arrays(data)
+    assert got["executor"].tolist() == [-1, -1, -1, 0]
+    # The network drove trial 3: remade with the same policy, the same bytes; the teacher's own
+    # rollout from the same start ends elsewhere, and the problems recorded on the way differ.
+    again = make_chunk(CFG, body, 3, executor=CoordinationPolicy(load_model(path), motor_teacher(body, "left_arm")),
+                       executor_index=0)
+    teacher = make_chunk(CFG, body, 3)
+    for name in ("voluntary", "factor", "desired"):
+        np.testing.assert_array_equal(again[name][0], got[name][3])
+    np.testing.assert_array_equal(teacher["start"][0], got["start"][3])
+    assert np.abs(teacher["voluntary"][0, -1] - got["voluntary"][3, -1]).max() > 1e-3
+    assert np.abs(teacher["factor"][0, -1] - got["factor"][3, -1]).max() > 1e-3
 
 
 def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):

@@ -330,34 +330,60 @@ def test_teacher_rejects_bad_input(arm, data):
         teacher.command(data, [0.0, np.nan, 1.0])
 
 
-def test_demand_is_the_problem_the_teacher_solves(arm, data):
+def _check_demand(teacher, data, target, checked):
+    from scipy.optimize import lsq_linear, nnls
+
+    dem = teacher.demand(data, target)
+    cmd = teacher.command(data, target, desired=True)
+    np.testing.assert_array_equal(dem.torque, cmd.solution.torque)
+    C, d, B = dem.residual_factor()
+    limits = dem.limits.shape[0]
+    assert B.shape == (len(dem.torque),) * 2 and not B[:, limits:].any()
+    np.testing.assert_allclose(dem.weight @ dem.inertia @ dem.weight.T, np.eye(len(dem.torque)), atol=1e-8)
+    own = np.linalg.norm(dem.weight @ cmd.solution.residual) ** 2
+    y = C @ cmd.solution.activation - d
+    best = nnls(B[:, :limits], -y)[1] ** 2 if limits else y @ y
+    np.testing.assert_allclose(best, own, rtol=1e-6, atol=1e-8)
+    m = len(teacher.actuators)
+    w = np.sqrt(teacher.effort_weight)
+    A = np.block([[C, B[:, :limits]], [w * np.eye(m), np.zeros((m, limits))]])
+    oracle = lsq_linear(A, np.concatenate([d, np.full(m, w * teacher.rest_activation)]),
+                        bounds=(np.zeros(m + limits), np.r_[np.ones(m), np.full(limits, np.inf)]), method="bvls").x[:m]
+
+    def objective(a):
+        r = C @ a - d
+        return (nnls(B[:, :limits], -r)[1] ** 2 if limits else r @ r) + w ** 2 * np.sum((a - teacher.rest_activation) ** 2)
+
+    # Compared by value: on the leg, whose residual curvature (up to 1e4) dwarfs the effort's
+    # (w = 1e-4), activations 0.6 apart differ by about w in the objective, the accuracy the
+    # static optimisation's normal equations leave in the effort term.
+    np.testing.assert_allclose(objective(cmd.desired), objective(oracle), rtol=1e-6, atol=2 * teacher.effort_weight)
+    checked["limits" if limits else "no limits"] += 1
+
+
+def test_demand_is_the_problem_the_teacher_solves(arm, data, body):
     # The residual factor rebuilds the static optimisation from the demand alone: SciPy's BVLS on
-    # ‖C a − d‖² + w ‖a − a_rest‖² finds the teacher's desired activations, and the teacher's
-    # own residual (one-sided limit forces) is never below the factor's (free-sign forces).
-    from scipy.optimize import lsq_linear
+    # ‖C a − d + B μ‖² + w ‖a − a_rest‖² over a in [0, 1] and limit forces μ ≥ 0 finds the
+    # teacher's desired activations, and at the teacher's own activations the residual left by
+    # the best μ ≥ 0 (SciPy's NNLS) is the teacher's own. Random arm states press no limit; a
+    # kick of the seated leg presses some.
+    from biolab.control import MotorController, MotorFeatures, TeacherPolicy, draw_reach, motor_teacher
 
     acts = muscle_actuators(arm)
     rng = np.random.default_rng(3)
     checked = {"no limits": 0, "limits": 0}
-    for _ in range(6):
+    for _ in range(4):
         sample_posture(arm, data, np.arange(arm.njnt), rng)
         data.qvel[:] = 0.2 * rng.standard_normal(arm.nv)
         mujoco.mj_forward(arm, data)
         teacher = Teacher(arm, acts, np.arange(arm.njnt), "hand", rest_activation=0.25)
-        target = data.site_xpos[arm.site("hand").id] + rng.uniform(-0.1, 0.1, 3)
-        dem = teacher.demand(data, target)
-        cmd = teacher.command(data, target, desired=True)
-        np.testing.assert_array_equal(dem.torque, cmd.solution.torque)
-        C, d = dem.residual_factor()
-        np.testing.assert_allclose(dem.weight @ dem.inertia @ dem.weight.T, np.eye(len(dem.torque)), atol=1e-8)
-        own = np.linalg.norm(np.linalg.inv(np.linalg.cholesky(dem.inertia)) @ cmd.solution.residual) ** 2
-        assert np.sum((C @ cmd.solution.activation - d) ** 2) <= own * (1 + 1e-3) + 1e-9
-        if dem.limits.shape[0]:
-            checked["limits"] += 1
-            continue
-        w = np.sqrt(teacher.effort_weight)
-        oracle = lsq_linear(np.vstack([C, w * np.eye(len(acts))]),
-                            np.concatenate([d, np.full(len(acts), w * 0.25)]), bounds=(0, 1), method="bvls").x
-        np.testing.assert_allclose(oracle, cmd.desired, atol=2e-3)
-        checked["no limits"] += 1
-    assert checked["no limits"] >= 2, checked
+        _check_demand(teacher, data, data.site_xpos[arm.site("hand").id] + rng.uniform(-0.1, 0.1, 3), checked)
+    m, d = body.model, body.data
+    target = draw_reach(body, "right_leg", np.random.default_rng(0), body.neck_tone())
+    controller = MotorController(m, MotorFeatures.of(body, "right_leg"), TeacherPolicy(motor_teacher(body, "right_leg")))
+    controller.reset(d, target)
+    for k in range(200):
+        controller.step(d)
+        if k % 20 == 0:
+            _check_demand(motor_teacher(body, "right_leg"), d, controller.path.at(d.time - controller.start_time)[0], checked)
+    assert checked["no limits"] >= 2 and checked["limits"] >= 2, checked

@@ -114,30 +114,37 @@ class Demand:
     qacc: np.ndarray
     error: np.ndarray
 
-    def residual_factor(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(C, d)`` with ``‖C a − d‖²`` the static optimisation's residual term for activations ``a``.
+    def residual_factor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(C, d, B)`` with ``min_{μ ≥ 0} ‖C a − d + B μ‖²`` the static optimisation's residual
+        term for activations ``a``.
 
-        The residual ``r = effectᵀ a + Rᵀ λ − torque`` is weighted as :meth:`Teacher.command`
-        weighs it, ``‖L⁻¹ r‖²`` with ``inertia = L Lᵀ``, and minimised over the forces ``λ`` along
-        the rows ``R`` of ``constraints`` and ``limits``: what is left is ``‖Nᵀ L⁻¹ r₀‖²`` with
-        ``r₀ = effectᵀ a − torque`` and ``N`` an orthonormal basis of what ``L⁻¹ Rᵀ`` does not
-        span. So ``C = Nᵀ L⁻¹ effectᵀ`` and ``d = Nᵀ L⁻¹ torque``, padded with zero rows to
-        ``(dofs, muscles)`` and ``(dofs,)``. The forces are exact, not damped: a light phantom
-        body's row has a huge inverse inertia, and relative damping of it changed this residual
-        five-fold on myo_sim's arm. The limit forces are free in sign here; the static
-        optimisation keeps them ≥ 0, so for its activations this residual is at most its own.
+        The residual ``r = effectᵀ a + Rᵀ λ + Gᵀ μ − torque`` is weighted as :meth:`Teacher.command`
+        weighs it, ``‖L⁻¹ r‖²`` with ``inertia = L Lᵀ``, and minimised over the free forces ``λ``
+        along the rows ``R`` of ``constraints`` and the one-sided forces ``μ ≥ 0`` along the rows
+        ``G`` of ``limits``. The free forces are eliminated exactly: with ``N`` an orthonormal basis of
+        what ``L⁻¹ Rᵀ`` does not span, ``C = Nᵀ L⁻¹ effectᵀ``, ``d = Nᵀ L⁻¹ torque`` and
+        ``B = Nᵀ L⁻¹ Gᵀ``, padded with zero rows to ``(dofs, muscles)``, ``(dofs,)`` and
+        ``(dofs, dofs)`` (one column per limit pressed, zero columns after them). So at the
+        static optimisation's own activations this is its own residual. The limit forces stay
+        one-sided: free in sign, they would let activations that pull a joint off its limit score
+        as well as those that press it there, and 81% of a leg's recorded steps press at least
+        one limit. The forces are exact, not damped: a light phantom body's row has a huge
+        inverse inertia, and relative damping of it changed this residual five-fold on myo_sim's
+        arm.
         """
         Li = self.weight
         dofs = Li.shape[0]
         N = np.eye(dofs)
-        B = Li @ np.vstack([self.constraints, self.limits]).T
-        if B.shape[1]:
-            U, sv, _ = np.linalg.svd(B)
+        E = Li @ self.constraints.T
+        if E.shape[1]:
+            U, sv, _ = np.linalg.svd(E)
             rank = int(np.sum(sv > 1e-10 * sv[0])) if sv[0] > 0 else 0
             N = U[:, rank:]
         pad = np.zeros((dofs - N.shape[1], dofs))
         T = np.vstack([N.T, pad]) @ Li
-        return T @ self.effect.T, T @ self.torque
+        B = np.zeros((dofs, dofs))
+        B[:, :self.limits.shape[0]] = T @ self.limits.T
+        return T @ self.effect.T, T @ self.torque, B
 
 
 class MinimumJerk:

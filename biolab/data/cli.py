@@ -112,8 +112,8 @@ def add_commands(sub) -> None:
     p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
                    help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
     p.add_argument("--executor", metavar="MODEL", default=None,
-                   help="a trained voluntary DNN (OUT/voluntary/model.pt) drives the trials this run adds, the "
-                        "teacher labels them (DAgger); default: the teacher drives")
+                   help="a trained voluntary or coordination DNN (OUT/voluntary/model.pt, OUT/coordination/model.pt) "
+                        "drives the trials this run adds, the teacher labels them (DAgger); default: the teacher drives")
     _ray_arguments(p)
     p.set_defaults(func=cmd_synth_motor)
 

@@ -19,12 +19,14 @@ teacher's plus temporally correlated noise (an Ornstein-Uhlenbeck process, time 
 teacher's own clean response (DART, Laskey et al. 2017). Later chunks may be executed by a trained
 voluntary DNN instead (``executor``, DAgger, Ross et al. 2011): the network drives the limb, plus
 the same noise, and the teacher labels every state it visits, so the data cover the states the
-network's own mistakes lead to. In a share ``push_share`` of the trials
+network's own mistakes lead to. A coordination DNN can drive them too: it needs no labels at all,
+only the static optimisation's problem ``factor`` at the states it visits, so its DAgger data are
+as exact as the teacher's. In a share ``push_share`` of the trials
 a force pulse on the effector's body during the hold (random direction, magnitude in
 ``push_n`` newtons, :data:`PUSH_S` long) makes the muscles stretch: those are the reflex DNN's
 informative samples.
 
-Format ``biolab.motor/3`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
+Format ``biolab.motor/4`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
 --------------------------------------------------------------------------------------------
 ``voluntary``  (n, S, Fv) float32 voluntary state per step (S = settle / timestep steps): the
                 voluntary DNN's inputs, then the current activations (:mod:`biolab.control.features`)
@@ -40,9 +42,10 @@ Format ``biolab.motor/3`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``executor``   (n,)       who drove the trial: -1 the teacher, i ≥ 0 ``attrs["executors"][i]``
 ``torque``     (n, K, D)  float32 at every :data:`FACTOR_EVERY`-th step (K of them), the generalized
                 forces the muscles must add (``Demand.torque``, N·m), one per joint of the complex
-``factor``     (n, K, D, M+1) float32 at the same steps, ``[C | d]`` of ``Demand.residual_factor``:
-                ``‖C a − d‖²`` is the static optimisation's residual term for any activations
-                ``a``, what the coordination DNN is trained on (:mod:`biolab.train.motor`)
+``factor``     (n, K, D, M+1) float32 at the same steps, ``[C | d]`` of ``Demand.residual_factor``,
+``limits``     (n, K, D, D)  float32 and its ``B``: ``min_{μ ≥ 0} ‖C a − d + B μ‖²`` is the static
+                optimisation's residual term for any activations ``a`` (one-sided joint-limit
+                forces ``μ``), what the coordination DNN is trained on (:mod:`biolab.train.motor`)
 
 attrs: ``complex``, ``teacher_tone`` and ``teacher_effort_weight`` (the static optimisation's
 ``a_rest`` and ``w``), ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
@@ -73,8 +76,8 @@ from . import store
 COMPLEXES = LIMBS
 DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 #: Steps between recorded static optimisation problems (``torque``, ``factor``). Consecutive
-#: 2 ms steps pose nearly the same problem, and each costs (D, M+1) floats, 10 KB on the arm:
-#: every 2nd step halves the store (2.4 MB per arm trial before compression); the coordination
+#: 2 ms steps pose nearly the same problem, and each costs (D, M+1+D) floats, 16 KB on the arm:
+#: every 2nd step halves the store (4 MB per arm trial before compression); the coordination
 #: DNN's measured results (README) used every 2nd step.
 FACTOR_EVERY = 2
 NOISE_TAU_S = 0.05
@@ -84,7 +87,7 @@ DEFAULTS = dict(noise=0.02, push_share=0.5)
 PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
 
 LAYOUT = store.Layout(
-    format="biolab.motor/3",
+    format="biolab.motor/4",
     arrays={
         "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
         "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
@@ -99,6 +102,7 @@ LAYOUT = store.Layout(
         "executor": (lambda f: (), "int16"),
         "torque": (lambda f: (f["factor_steps"], f["dofs"]), "float32"),
         "factor": (lambda f: (f["factor_steps"], f["dofs"], f["muscles"] + 1), "float32"),
+        "limits": (lambda f: (f["factor_steps"], f["dofs"], f["dofs"]), "float32"),
     },
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
               "teacher_tone", "teacher_effort_weight", "noise", "push_share", "push_n", "body"),
@@ -133,8 +137,9 @@ class MotorSynthConfig:
     push_share:
         Share of trials with a force pulse on the effector during the hold.
     executor:
-        A trained voluntary DNN (``model.pt`` of ``biolab train motor``) that drives the chunks
-        this run adds (DAgger); ``None``: the teacher drives them. Not part of the dataset's
+        A trained voluntary or coordination DNN (``voluntary/model.pt`` or
+        ``coordination/model.pt`` of ``biolab train motor``) that drives the chunks this run adds
+        (DAgger); ``None``: the teacher drives them. Not part of the dataset's
         identity: each trial records its executor.
     """
 
@@ -212,11 +217,13 @@ class _Demonstrator:
             K = -(-self.steps // FACTOR_EVERY)
             self.rows["torque"] = np.empty((K, len(f.dofs)), np.float32)
             self.rows["factor"] = np.empty((K, len(f.dofs), f.muscles + 1), np.float32)
+            self.rows["limits"] = np.empty((K, len(f.dofs), len(f.dofs)), np.float32)
         cmd = self.teacher.command(data, *reference, desired=True)
         if k % FACTOR_EVERY == 0:
-            C, d = cmd.demand.residual_factor()
+            C, d, B = cmd.demand.residual_factor()
             self.rows["torque"][k // FACTOR_EVERY] = cmd.demand.torque
             self.rows["factor"][k // FACTOR_EVERY] = np.concatenate([C, d[:, None]], axis=1)
+            self.rows["limits"][k // FACTOR_EVERY] = B
         delta = cmd.solution.activation - data.act[f.actadr]
         self.rows["voluntary"][k] = f.voluntary(data, reference)
         self.rows["reflex"][k] = f.reflex(data, controller.held)
@@ -233,8 +240,8 @@ class _Demonstrator:
 def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None,
                executor=None, executor_index: int = -1) -> dict:
     """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default), driven by
-    the teacher or by ``executor`` (a :class:`~biolab.control.NetworkPolicy`, recorded as
-    ``executor_index``)."""
+    the teacher or by ``executor`` (a :class:`~biolab.control.NetworkPolicy` or
+    :class:`~biolab.control.CoordinationPolicy`, recorded as ``executor_index``)."""
     from ..control import MotorController, MotorFeatures, draw_reach, motor_teacher
 
     rng = np.random.default_rng([cfg.seed, k])
@@ -280,22 +287,28 @@ def _load_executor(cfg: MotorSynthConfig, body):
     """The executor's policy and its ``attrs["executors"]`` entry, checked (``None`` for the teacher)."""
     if cfg.executor is None:
         return None, None
-    from ..control import NetworkPolicy
+    from ..control import CoordinationPolicy, NetworkPolicy, motor_teacher
     from ..control.features import MotorFeatures
     from ..train.model_file import load_model
 
     path = Path(cfg.executor)
+    hint = "give the voluntary/model.pt or coordination/model.pt of `biolab train motor`"
     if not path.is_file():
-        raise BiolabError(f"executor {path} is not a model file; give the voluntary/model.pt of `biolab train motor`")
+        raise BiolabError(f"executor {path} is not a model file; {hint}")
     model = load_model(path)
-    trained = model.meta.get("dataset_attrs", {}).get("complex")
-    if model.meta.get("eye") != "voluntary" or trained != cfg.complex:
-        raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary motor DNN; give the "
-                          f"voluntary/model.pt of a `biolab train motor` run on {cfg.complex} data")
-    if model.in_mean.shape[0] != MotorFeatures.of(body, cfg.complex).voluntary_inputs:
-        raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} gives "
-                          f"{MotorFeatures.of(body, cfg.complex).voluntary_inputs} (another body configuration?)")
-    return NetworkPolicy(model), {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
+    part, trained = model.meta.get("eye"), model.meta.get("dataset_attrs", {}).get("complex")
+    if part not in ("voluntary", "coordination") or trained != cfg.complex:
+        raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary or coordination motor DNN; "
+                          f"{hint} run on {cfg.complex} data")
+    features = MotorFeatures.of(body, cfg.complex)
+    inputs = features.voluntary_inputs if part == "voluntary" else features.coordination_inputs
+    if model.in_mean.shape[0] != inputs:
+        raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} "
+                          f"{part} DNN {inputs} (another body configuration?)")
+    # The coordination DNN meets a teacher's demand: its own, so the recording teacher's warm start
+    # is not disturbed.
+    policy = NetworkPolicy(model) if part == "voluntary" else CoordinationPolicy(model, motor_teacher(body, cfg.complex))
+    return policy, {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
 
 
 def _executor_index(group, entry) -> int:

@@ -1,4 +1,4 @@
-"""Training a complex's motor DNNs: the ``biolab.motor/2`` reader and :func:`fit_motor`.
+"""Training a complex's motor DNNs: the ``biolab.motor/4`` reader and :func:`fit_motor`.
 
 A row of the store is a trial; it gives one training sample per control step. The chunk grid,
 the seeded validation split (whole trials: validation reaches are never trained on) and the
@@ -17,8 +17,9 @@ DNN's input is the stored voluntary state without its last M values, the current
 - ``part="coordination"``: the coordination DNN, ``(q, q̇, τ)`` → activations in (0, 1)
   (:mod:`biolab.control.features`), at the steps that recorded the static optimisation's problem
   (``factor``). It is not fitted to the labels but trained on the optimisation's own objective
-  (:meth:`MotorData.objective`), self-supervised: ``‖C a − d‖² + w ‖a − a_rest‖²``, with ``(C, d)``
-  the step's ``Demand.residual_factor`` and ``w``, ``a_rest`` the teacher's effort weight and
+  (:meth:`MotorData.objective`), self-supervised: ``min_{μ ≥ 0} ‖C a − d + B μ‖² + w ‖a − a_rest‖²``,
+  with ``(C, d, B)`` the step's ``Demand.residual_factor`` (``μ``: the forces of the joint limits
+  the step presses, one-sided) and ``w``, ``a_rest`` the teacher's effort weight and
   tone, each sample's divided by its value at the tone ``a = a_rest``. That division changes no
   sample's minimiser, only how samples trade off: unscaled, the reach's large torques (mean
   objective five times the hold's on the left arm) dominate the loss; divided, the same
@@ -26,7 +27,8 @@ DNN's input is the stored voluntary state without its last M values, the current
   against 24.0; prototype, 496 trials, 16,000 steps), and with ``biolab train motor`` on 512
   trials 9.2 instead of 9.5 (95th percentile 19.4 against 25.3; README). Why not the labels: imitating them
   (behaviour cloning) weighs every muscle alike, while the residual weighs an activation error by the torque it costs, in the kinetic metric,
-  with the constraint and joint-limit forces eliminated; many activation patterns give nearly
+  with the constraint forces eliminated and the joint limits able to push, not pull
+  (:func:`limit_forces`); many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
   arm (README, motor networks), the reaches a coordination DNN drives end about a third as far
   off as behaviour cloning's (7.2 against 19.9 cm, trained with a cosine step size), not yet
@@ -44,7 +46,9 @@ from ..errors import BiolabError
 from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
 from .dataset import ChunkedData
 
-FORMAT = "biolab.motor/3"
+FORMAT = "biolab.motor/4"
+#: Coordinate-descent sweeps of :func:`limit_forces` (a step presses at most a few limits).
+LIMIT_SWEEPS = 6
 PARTS = ("voluntary", "reflex", "coordination")
 
 
@@ -133,7 +137,7 @@ class MotorData(ChunkedData):
                 y -= self.base_model(torch.from_numpy(v)).numpy()
         return x.reshape(-1, x.shape[-1]), y
 
-    def _read_coordination(self, start: int, stop: int, pick) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _read_coordination(self, start: int, stop: int, pick) -> tuple[np.ndarray, ...]:
         every, K = slice(None, None, self.every), self.samples_per_row
         dofs = self.num_features // 3
         state = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K, 9:9 + 2 * dofs]
@@ -141,24 +145,75 @@ class MotorData(ChunkedData):
         x = np.concatenate([state, torque], axis=-1).reshape(-1, self.num_features)
         y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K].reshape(-1, self.num_outputs)
         factor = np.asarray(self.group["factor"][start:stop])[pick]
-        return np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:])
+        limits = np.asarray(self.group["limits"][start:stop])[pick]
+        return (np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:]),
+                limits.reshape(-1, *limits.shape[2:]))
 
-    def static_objective(self, activation, factor):
-        """Per sample, the static optimisation's objective ``‖C a − d‖² + w ‖a − a_rest‖²`` (torch
-        tensors; ``factor`` is ``[C | d]``, module docstring)."""
+    def static_objective(self, activation, factor, limits):
+        """Per sample, the static optimisation's objective ``min_{μ ≥ 0} ‖C a − d + B μ‖² +
+        w ‖a − a_rest‖²`` (torch tensors; ``factor`` is ``[C | d]``, ``limits`` is ``B``, module
+        docstring). The gradient is the envelope theorem's: ``μ`` is solved without it."""
         residual = (factor[..., :-1] @ activation.unsqueeze(-1)).squeeze(-1) - factor[..., -1]
+        B, mu = limit_forces(limits, residual)
+        residual = residual + (B @ mu.unsqueeze(-1)).squeeze(-1)
         return (residual ** 2).sum(-1) + self.effort_weight * ((activation - self.rest) ** 2).sum(-1)
 
-    def _objective(self, activation, label, factor):
+    def _objective(self, activation, label, factor, limits):
         """The coordination DNN's ``objective``: :meth:`static_objective` relative to its value at
         the tone ``a = a_rest`` (module docstring), so the tone scores 1. ``label`` is not used:
         the network is not fitted to the teacher's activations."""
         tone = activation.new_full(activation.shape, self.rest)
-        return self.static_objective(activation, factor) / self.static_objective(tone, factor).clamp_min(1e-12)
+        return (self.static_objective(activation, factor, limits)
+                / self.static_objective(tone, factor, limits).clamp_min(1e-12))
 
     def __repr__(self) -> str:
         return (f"MotorData({str(self.path)!r}, {self.part}: {self.n:,} trials of {self.samples_per_row} "
                 f"samples, {self.num_features} inputs → {self.num_outputs})")
+
+
+def limit_forces(limits, residual, sweeps: int = LIMIT_SWEEPS):
+    """Per sample, the one-sided limit forces ``μ ≥ 0`` that minimise ``‖residual + B μ‖²``.
+
+    Parameters
+    ----------
+    limits
+        ``(..., D, D)`` torch tensor: ``B`` of ``Demand.residual_factor``, one column per limit
+        pressed, zero columns after them (a zero column's force stays 0).
+    residual
+        ``(..., D)`` ``C a − d``.
+    sweeps
+        Coordinate-descent sweeps over the limits (non-negative least squares; each step
+        minimises exactly along one force, so the objective never rises). On a leg's recorded
+        steps 4 sweeps already reach SciPy's ``nnls`` except on 0.2% of them, where two limits
+        pull in nearly opposite directions and the exact optimum pits them against each other
+        with forces of order 1e12 N·m; coordinate descent stops far short of those, so there
+        the objective asks the muscles to do more than the teacher's optimisation did.
+
+    Returns
+    -------
+    (B, μ)
+        ``B`` cut to the widest sample's limits ``(..., D, L)`` and ``μ`` ``(..., L)``, without
+        gradient.
+    """
+    import torch
+
+    with torch.no_grad():
+        present = limits.abs().sum(-2) > 0
+        used = torch.nonzero(present.reshape(-1, present.shape[-1]).any(0))
+        width = int(used.max()) + 1 if used.numel() else 0
+        B = limits[..., :width]
+        mu = residual.new_zeros(*residual.shape[:-1], width)
+        if not width:
+            return B, mu
+        norms = (B * B).sum(-2).clamp_min(1e-30)
+        r = residual.detach().clone()
+        for _ in range(sweeps):
+            for j in range(width):
+                b = B[..., j]
+                new = torch.where(present[..., j], (mu[..., j] - (b * r).sum(-1) / norms[..., j]).clamp_min(0.0), 0.0)
+                r += b * (new - mu[..., j]).unsqueeze(-1)
+                mu[..., j] = new
+    return B, mu
 
 
 def open_training_data(path, part: str, base_model=None) -> ChunkedData:
