@@ -47,7 +47,7 @@ from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
 from .dataset import ChunkedData
 
 FORMAT = "biolab.motor/4"
-#: Coordinate-descent sweeps of :func:`limit_forces` (a step presses at most a few limits).
+#: Coordinate-descent sweeps of :func:`limit_forces` (on a leg's steps 4 already give NNLS's optimum but on 0.2%).
 LIMIT_SWEEPS = 6
 PARTS = ("voluntary", "reflex", "coordination")
 
