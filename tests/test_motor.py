@@ -170,6 +170,66 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
         fit(dataset, tmp_path / "k", eye="coordination", label_knee=0.1, epochs=1, val_fraction=0.34, progress=False)
 
 
+def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics(body, dataset, tmp_path):
+    """A paced coordination DNN reads the current activations and gives the next step's within
+    the reach of MuJoCo's activation dynamics; there the teacher's bounded activations are the
+    objective's optimum, which the network approaches from above and never beats."""
+    import torch
+
+    from biolab.nets import step_reach
+
+    path = fit(dataset, tmp_path / "p", eye="coordination", paced=True, net={"hidden": [64, 64]}, epochs=40,
+               batch=20, val_fraction=0.34, patience=40, lr=3e-3, progress=False)
+    model = load_model(path)
+    assert model.pace is not None and model.bounded and model.meta["config"]["paced"]
+    data = MotorData(dataset, "coordination", paced=True)
+    x, y, f, B = (np.concatenate(v) for v in zip(*(data.read_chunk(i) for i in range(data.n))))
+    stored = _arrays(dataset)
+    act = stored["voluntary"][:, ::2, -63:].reshape(-1, 63)
+    assert x.shape == (120, 177) and np.array_equal(x[:, -63:], act)
+    np.testing.assert_array_equal(y, act + stored["delta"][:, ::2].reshape(-1, 63))
+    # The reach is MuJoCo's own: no control and full control through mju_muscleDynamics.
+    g = body.group("left_arm")
+    prm = body.model.actuator_dynprm[g.actuators, :3]
+    dt = body.model.opt.timestep
+    some = act[:4].astype(np.float64)
+    lo, hi = (v.numpy() for v in step_reach(torch.from_numpy(some), model.pace))
+    for ctrl, bound in ((0.0, lo), (1.0, hi)):
+        want = [[a + dt * mujoco.mju_muscleDynamics(ctrl, a, q) for a, q in zip(row, prm)] for row in some]
+        np.testing.assert_allclose(bound, want, rtol=1e-12)
+    with torch.no_grad():
+        a = model(torch.from_numpy(x))
+    lo, hi = step_reach(torch.from_numpy(x[:, -63:]), model.pace)
+    assert bool(((lo <= a) & (a <= hi)).all()) and bool((hi - lo).min() > 0)
+    # The teacher solved the same objective within the same reach: the network cannot do better.
+    f, B = torch.from_numpy(f), torch.from_numpy(B)
+    net, teacher = data.objective(a, None, f, B), data.objective(torch.from_numpy(y), None, f, B)
+    assert bool((net >= teacher - 1e-4).all())
+    log = read_log(tmp_path / "p" / "log.csv")
+    assert float(teacher.mean()) < log[-1]["train_loss"] < 0.5 * log[0]["train_loss"], log[-1]["train_loss"]
+    # In closed loop its activations are commanded as given: the controller's clip has nothing to cut.
+    from biolab.control import CoordinationPolicy
+
+    policy, chosen = CoordinationPolicy(model, motor_teacher(body, "left_arm")), []
+
+    def spy(controller, d, reference):
+        delta = policy(controller, d, reference)
+        chosen.append(d.act[controller.features.actadr] + delta)
+        return delta
+
+    spy.reset = policy.reset
+    controller = MotorController(body.model, MotorFeatures.of(body, "left_arm"), spy, 0.1)
+    d = body.data
+    mujoco.mj_resetData(body.model, d)
+    controller.reset(d, stored["target"][0].astype(float))
+    for _ in range(5):
+        np.testing.assert_allclose(controller.step(d), chosen[-1], rtol=0, atol=1e-6)
+    with pytest.raises(BiolabError, match="only the coordination DNN can be paced, not the voluntary"):
+        fit(dataset, tmp_path / "w", eye="voluntary", paced=True, epochs=1, val_fraction=0.34, progress=False)
+    with pytest.raises(BiolabError, match="only the coordination DNN can be paced"):
+        fit_motor(dataset, tmp_path / "w2", paced=True)
+
+
 def test_limit_forces_push_and_never_pull(dataset):
     """:func:`~biolab.train.motor.limit_forces` is SciPy's NNLS on the recorded steps, and a limit
     cancels a residual it can push against but not one it would have to pull."""
@@ -265,7 +325,10 @@ def test_controller_with_teacher_retraces_teacher(body):
     for _ in range(60):
         ctl.step(d)
         got.append(d.qpos.copy())
-    np.testing.assert_allclose(np.array(got), np.array(ref), atol=1e-9)
+    # To MuJoCo's constraint-solver tolerance (1e-8): the policy's act + (a - act) differs from the
+    # teacher's a by rounding (1e-13 in the controls), which can change the solver's iteration
+    # count and so move a state by up to its tolerance (6.6e-9 at step 16 here with mujoco 4.2).
+    np.testing.assert_allclose(np.array(got), np.array(ref), atol=10 * m.opt.tolerance)
     assert np.abs(np.array(ref)[-1] - np.array(ref)[0]).max() > 1e-3      # it did move
 
 

@@ -48,7 +48,10 @@ generalized forces (N·m) the muscles must add at this state, per joint: the tea
 (task law, projection, inverse dynamics; ``Demand.torque``), computed, not learnt. It replaces
 only the static optimisation, a muscle coordination network in the manner of Lee, Park, Lee &
 Lee 2019 ("Scalable muscle-actuated human simulation and control", SIGGRAPH), and is trained on
-the optimisation's own objective (:mod:`biolab.train.motor`), not on its activations.
+the optimisation's own objective (:mod:`biolab.train.motor`), not on its activations. A *paced*
+coordination DNN also sees the current activations ``act``, last, and gives the next step's
+activations within the reach of activation dynamics, as the teacher's bounded optimisation does
+(:class:`~biolab.nets.ScaledNet`'s ``pace``).
 """
 
 from __future__ import annotations
@@ -103,10 +106,9 @@ class MotorFeatures:
         """Inputs of the voluntary DNN: :meth:`voluntary` without the activations."""
         return 9 + 2 * len(self.joints)
 
-    @property
-    def coordination_inputs(self) -> int:
+    def coordination_inputs(self, paced: bool = False) -> int:
         """Inputs of the coordination DNN (:meth:`coordination`)."""
-        return 3 * len(self.joints)
+        return 3 * len(self.joints) + (self.muscles if paced else 0)
 
     @property
     def reflex_size(self) -> int:
@@ -127,10 +129,12 @@ class MotorFeatures:
         return np.concatenate([x_ref - x, v_ref - v, a_ref, data.qpos[self.qadr], data.qvel[self.dofs],
                                data.act[self.actadr]])
 
-    def coordination(self, data: mujoco.MjData, torque: np.ndarray) -> np.ndarray:
+    def coordination(self, data: mujoco.MjData, torque: np.ndarray, paced: bool = False) -> np.ndarray:
         """The coordination DNN's input: joint angles, velocities and the generalized forces the
-        muscles must add (``Demand.torque``, one per joint; module docstring)."""
-        return np.concatenate([data.qpos[self.qadr], data.qvel[self.dofs], torque])
+        muscles must add (``Demand.torque``, one per joint; module docstring); ``paced``, then
+        the current activations too."""
+        parts = [data.qpos[self.qadr], data.qvel[self.dofs], torque]
+        return np.concatenate(parts + [data.act[self.actadr]] if paced else parts)
 
     def lengths(self, data: mujoco.MjData) -> np.ndarray:
         """The muscles' actuator lengths (the reference a hold latches)."""

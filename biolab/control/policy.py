@@ -123,7 +123,8 @@ class CoordinationPolicy:
     Each step computes the teacher's stages 1-3 (:meth:`~biolab.control.Teacher.demand`: the
     torque the muscles must add) and feeds the state and that torque to the network, whose
     activations are the desired ones; the controller approaches them as fast as activation
-    dynamics allow, as it does the voluntary DNN's.
+    dynamics allow, as it does the voluntary DNN's. A paced network (``model.pace``) also reads
+    the current activations and gives the next step's, within that reach already.
 
     Parameters
     ----------
@@ -146,7 +147,7 @@ class CoordinationPolicy:
         torch, f = self._torch, controller.features
         self.last = self.teacher.demand(data, *reference)
         with torch.no_grad():
-            x = torch.from_numpy(f.coordination(data, self.last.torque).astype(np.float32))[None]
+            x = torch.from_numpy(f.coordination(data, self.last.torque, self.model.pace is not None).astype(np.float32))[None]
             a = self.model(x)[0].double().numpy()
         return a - data.act[f.actadr]
 

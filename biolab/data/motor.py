@@ -301,7 +301,7 @@ def _load_executor(cfg: MotorSynthConfig, body):
         raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary or coordination motor DNN; "
                           f"{hint} run on {cfg.complex} data")
     features = MotorFeatures.of(body, cfg.complex)
-    inputs = features.voluntary_inputs if part == "voluntary" else features.coordination_inputs
+    inputs = features.voluntary_inputs if part == "voluntary" else features.coordination_inputs(model.pace is not None)
     if model.in_mean.shape[0] != inputs:
         raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} "
                           f"{part} DNN {inputs} (another body configuration?)")

@@ -7,11 +7,11 @@
 """
 
 from .motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN, reflex_dnn, voluntary_dnn
-from .scaled import ScaledNet
+from .scaled import ScaledNet, step_reach
 from .stacked import QuantizedVisionStack, VisionStack
 from .vision import (ACTIVATIONS, INITIALISERS, PAPER_HIDDEN, VisionDNN, foveation_dnn,
                      limb_vision_dnn)
 
-__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "QuantizedVisionStack", "REFLEX_HIDDEN", "ScaledNet",
+__all__ = ["ACTIVATIONS", "INITIALISERS", "PAPER_HIDDEN", "QuantizedVisionStack", "REFLEX_HIDDEN", "ScaledNet", "step_reach",
            "VOLUNTARY_HIDDEN", "VisionDNN", "VisionStack", "foveation_dnn", "limb_vision_dnn", "reflex_dnn",
            "voluntary_dnn"]

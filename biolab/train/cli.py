@@ -18,7 +18,7 @@ def cmd_train_motor(args) -> None:
     from .motor import fit_motor
 
     paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, voluntary=not args.coordination_only,
-                      coordination=args.coordination or args.coordination_only,
+                      coordination=args.coordination or args.coordination_only, paced=args.paced,
                       net=_net(args), epochs=args.epochs,
                       batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule,
                       seed=args.seed, patience=args.patience, device=args.device, resume=args.resume)
@@ -108,6 +108,9 @@ def add_commands(sub) -> None:
                    help="also train the coordination DNN (OUT/coordination): (q, q̇, torque) → activations, "
                         "on the static optimisation's objective")
     t.add_argument("--coordination-only", action="store_true", help="train the coordination DNN alone")
+    t.add_argument("--paced", action="store_true",
+                   help="a paced coordination DNN: it also reads the current activations and gives the next "
+                        "step's, within what activation dynamics reach in one step")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the runs in OUT")

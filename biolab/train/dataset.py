@@ -69,9 +69,12 @@ class ChunkedData:
     shared_input_scale = False
     #: ``objective(prediction, label, *extra) → (B,)`` per-sample loss that replaces the MSE to
     #: the labels in training and validation, ``extra`` being what ``read_chunk`` gives after the
-    #: labels; ``None``: MSE. ``bounded``: the outputs lie in (0, 1) (a logistic output).
+    #: labels; ``None``: MSE. ``bounded``: the outputs lie in (0, 1) (a logistic output);
+    #: ``pace``: within one time step's reach of the activations the inputs end with
+    #: (:class:`~biolab.nets.ScaledNet`'s ``pace``; ``None``: not paced).
     objective = None
     bounded = False
+    pace = None
 
     def informative(self, x: np.ndarray) -> np.ndarray:
         """Which input rows can predict their labels (validation counts only those): all."""

@@ -34,10 +34,19 @@ DNN's input is the stored voluntary state without its last M values, the current
   off as behaviour cloning's (7.2 against 19.9 cm, trained with a cosine step size), not yet
   within the bar. Its validation figure is the mean
   relative objective (the tone scores 1), not an MSE.
+- ``part="coordination", paced=True``: the *paced* coordination DNN. Its inputs end with the
+  current activations and its outputs lie within what activation dynamics reach from them in
+  one time step (:func:`~biolab.nets.step_reach`, the output layer of a paced
+  :class:`~biolab.nets.ScaledNet`): the same objective, minimised within the same bounds as the
+  teacher's own static optimisation, whose bounded activations (``act + delta``) are then its
+  labels' optimum. The unpaced DNN gives the optimum without those bounds, which the controller
+  approaches as fast as activation dynamics allow; on the arm its commanded activations changed
+  twice as much from step to step as the labels' (README, motor networks).
 """
 
 from __future__ import annotations
 
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -64,11 +73,14 @@ class MotorData(ChunkedData):
     base_model
         For the reflex: a voluntary model (loaded, or a model file) whose predictions are
         subtracted from the labels (module docstring).
+    paced
+        For the coordination DNN: the paced variant (module docstring), whose inputs end with
+        the current activations and whose labels are the teacher's bounded activations.
     """
 
     units = "activation"
 
-    def __init__(self, path, part: str = "voluntary", base_model=None):
+    def __init__(self, path, part: str = "voluntary", base_model=None, paced: bool = False):
         import zarr
 
         self.path = Path(path)
@@ -92,9 +104,12 @@ class MotorData(ChunkedData):
         self.first_step = int(f["hold_step"]) if part == "reflex" else 0
         self.samples_per_row = int(f["steps"]) - self.first_step
         self.num_outputs = int(f["muscles"])
+        if paced and part != "coordination":
+            raise BiolabError(f"only the coordination DNN can be paced, not the {part} DNN")
+        self.paced = bool(paced)
         if part == "coordination":
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
-            self.num_features = 3 * int(f["dofs"])
+            self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if paced else 0)
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
         else:
             self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
@@ -112,7 +127,23 @@ class MotorData(ChunkedData):
 
     @property
     def title(self) -> str:
-        return f"{self.attrs['complex']} {self.part}"
+        return f"{self.attrs['complex']} {'paced ' if self.paced else ''}{self.part}"
+
+    @cached_property
+    def pace(self) -> dict | None:
+        """A paced coordination DNN's activation dynamics (:class:`~biolab.nets.ScaledNet`'s
+        ``pace``), read from the body the dataset was made with; ``None`` unpaced."""
+        if not self.paced:
+            return None
+        from ..body import build_body
+
+        body = build_body()
+        g = body.group(self.attrs["complex"])
+        if g.muscle_names(body.model) != list(self.attrs["muscles"]) or float(body.model.opt.timestep) != self.attrs["timestep"]:
+            raise BiolabError(f"{self.path} was made with another body (muscles or time step differ); "
+                              "make it anew with `biolab synth motor`")
+        tau = body.model.actuator_dynprm[g.actuators]
+        return {"timestep": float(body.model.opt.timestep), "tau_act": tau[:, 0].tolist(), "tau_deact": tau[:, 1].tolist()}
 
     def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``;
@@ -138,12 +169,19 @@ class MotorData(ChunkedData):
         return x.reshape(-1, x.shape[-1]), y
 
     def _read_coordination(self, start: int, stop: int, pick) -> tuple[np.ndarray, ...]:
-        every, K = slice(None, None, self.every), self.samples_per_row
-        dofs = self.num_features // 3
-        state = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K, 9:9 + 2 * dofs]
+        every, K, M = slice(None, None, self.every), self.samples_per_row, self.num_outputs
+        dofs = int(self.attrs["features"]["dofs"])
+        voluntary = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K]
         torque = np.asarray(self.group["torque"][start:stop])[pick]
-        x = np.concatenate([state, torque], axis=-1).reshape(-1, self.num_features)
-        y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K].reshape(-1, self.num_outputs)
+        inputs = [voluntary[..., 9:9 + 2 * dofs], torque]
+        if self.paced:
+            act = voluntary[..., -M:]
+            inputs.append(act)
+            y = act + np.asarray(self.group["delta"][start:stop])[pick][:, every][:, :K]
+        else:
+            y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K]
+        x = np.concatenate(inputs, axis=-1).reshape(-1, self.num_features)
+        y = y.reshape(-1, M)
         factor = np.asarray(self.group["factor"][start:stop])[pick]
         limits = np.asarray(self.group["limits"][start:stop])[pick]
         return (np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:]),
@@ -216,11 +254,12 @@ def limit_forces(limits, residual, sweeps: int = LIMIT_SWEEPS):
     return B, mu
 
 
-def open_training_data(path, part: str, base_model=None) -> ChunkedData:
+def open_training_data(path, part: str, base_model=None, paced: bool = False) -> ChunkedData:
     """The dataset at ``path`` for network ``part``, whatever its kind (foveation, limb vision or motor).
 
     ``part`` is the eye (``left``/``right``) of a foveation or limb vision dataset, the network
-    (``voluntary``/``reflex``/``coordination``) of a motor dataset.
+    (``voluntary``/``reflex``/``coordination``) of a motor dataset; ``paced`` a paced
+    coordination DNN's (:class:`MotorData`).
     """
     from .dataset import FORMAT as FOVEATION_FORMAT
     from .dataset import FoveationData
@@ -235,7 +274,9 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
     except Exception:  # FoveationData gives the one-line error for a missing or foreign folder
         pass
     if isinstance(fmt, str) and fmt.startswith("biolab.motor/"):      # older versions: MotorData says so
-        return MotorData(path, part, base_model)
+        return MotorData(path, part, base_model, paced)
+    if paced:
+        raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; only a motor coordination DNN can be paced")
     if base_model is not None:
         raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; a base model applies to motor reflex networks only")
     if fmt == LIMB_FORMAT:
@@ -244,7 +285,7 @@ def open_training_data(path, part: str, base_model=None) -> ChunkedData:
 
 
 def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, voluntary: bool = True,
-              **kwargs) -> dict[str, Path]:
+              paced: bool = False, **kwargs) -> dict[str, Path]:
     """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual, and
     optionally its coordination DNN.
 
@@ -261,6 +302,8 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         Also train the coordination DNN (``coordination/``; module docstring).
     voluntary
         Train the voluntary DNN (``False`` with ``coordination``: the coordination DNN alone).
+    paced
+        Make the coordination DNN paced (module docstring).
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
@@ -277,9 +320,11 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         raise BiolabError(f"{dataset_dir} is not a {FORMAT} dataset; make one with `biolab synth motor`")
     if not voluntary and not coordination:
         raise BiolabError("nothing to train: without the voluntary DNN, ask for the coordination DNN")
+    if paced and not coordination:
+        raise BiolabError("only the coordination DNN can be paced: ask for it too (--coordination or --coordination-only)")
     paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)} if voluntary else {}
     if reflex and voluntary:
         paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
     if coordination:
-        paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination", **kwargs)
+        paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination", paced=paced, **kwargs)
     return paths

@@ -48,9 +48,9 @@ from .model_file import save_model
 
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "lr_schedule", "betas", "eps", "seed",
-                "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee")
+                "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee", "paced")
 #: What runs checkpointed before a key existed had, so that they still resume.
-_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time"}
+_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "paced": False}
 
 
 
@@ -61,7 +61,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         val_fraction: float = DEFAULTS["val_fraction"], device: str = "cpu", resume: bool = True,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
         procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
-        label_knee: float = 0.0, lr_schedule: str = "inverse_time") -> Path:
+        label_knee: float = 0.0, lr_schedule: str = "inverse_time", paced: bool = False) -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -110,6 +110,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Learn the labels compressed as ``k · asinh(y / k)`` (:mod:`biolab.nets.scaled`; label
         units, 0: plain MSE as the paper). The validation MSE is then that of the compressed
         labels (``_validate``).
+    paced
+        Motor coordination only: outputs within the activations one time step reaches, the
+        current activations among the inputs (:mod:`biolab.train.motor`).
 
     Returns
     -------
@@ -121,7 +124,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   min_delta=min_delta, val_fraction=val_fraction, device=device, resume=resume,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
                   base_model=None if base_model is None else str(Path(base_model).resolve()),
-                  front=front, label_knee=label_knee, lr_schedule=lr_schedule)
+                  front=front, label_knee=label_knee, lr_schedule=lr_schedule, paced=bool(paced))
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -145,7 +148,7 @@ def _device(name: str) -> torch.device:
 
 
 def _open(kw) -> ChunkedData:
-    data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"])
+    data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"], paced=kw["paced"])
     if kw["pairs"] is not None:
         data.n = check_range("training", "pairs", kw["pairs"], 2, data.n, integer=True)
     return data
@@ -183,7 +186,7 @@ def _config(kw, data: ChunkedData) -> dict:
                 betas=list(DEFAULTS["betas"]), eps=DEFAULTS["eps"], seed=int(kw["seed"]),
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
-                base_model=kw["base_model"])
+                base_model=kw["base_model"], paced=kw["paced"])
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
@@ -275,7 +278,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
            val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
-           label_knee, lr_schedule) -> None:
+           label_knee, lr_schedule, paced) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -297,7 +300,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
-                      front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded).to(dev)
+                      front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded, pace=data.pace).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
     decay, total = cfg["lr_decay"], max(cfg["epochs"] * len(train), 1)
     if cfg["lr_schedule"] == "cosine":
@@ -342,7 +345,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
             xb = torch.from_numpy(x[part]).to(dev, non_blocking=True)
             yb = torch.from_numpy(y[part]).to(dev, non_blocking=True)
             if data.objective is not None:
-                err = data.objective(model.decode(step(model.standardize(xb))), yb,
+                err = data.objective(model.decode(step(model.standardize(xb)), xb), yb,
                                      *(torch.from_numpy(e[part]).to(dev, non_blocking=True) for e in extra))
                 per_sample = 1
             else:
