@@ -69,7 +69,7 @@ def test_dataset_contents(dataset):
     a = _arrays(dataset)
     attrs = dict(zarr.open_group(str(dataset)).attrs)
     f = attrs["features"]
-    assert attrs["format"] == "biolab.motor/4" and attrs["n"] == 3
+    assert attrs["format"] == "biolab.motor/5" and attrs["n"] == 3
     assert a["voluntary"].shape == (3, 80, 148) and a["reflex"].shape == (3, 80, 126)
     assert a["delta"].shape == a["desired"].shape == (3, 80, 63)
     assert f["dofs"] == 38 and f["factor_every"] == 2 and f["factor_steps"] == 40
@@ -146,18 +146,30 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     assert model.bounded and model.meta["eye"] == "coordination"
     data = MotorData(dataset, "coordination")
     split = data.split(0, 0.34)
-    x, y, f, B = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
+    x, y, f, B, H = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
     assert x.shape == (80, 114) and y.shape == (80, 63) and f.shape == (80, 38, 64) and B.shape == (80, 38, 38)
+    assert H.shape == (80, 3, 38)
     with torch.no_grad():
         a = model(torch.from_numpy(x))
     assert 0 < a.min() and a.max() < 1
-    f, B = torch.from_numpy(f), torch.from_numpy(B)
+    f, B, H = torch.from_numpy(f), torch.from_numpy(B), torch.from_numpy(H)
     tone = torch.full_like(a, MOTOR_TONE)
     # The objective is the static optimisation's relative to the tone's, sample by sample.
-    np.testing.assert_allclose(data.objective(tone, None, f, B).numpy(), 1.0, rtol=1e-6)
-    np.testing.assert_allclose(data.objective(a, None, f, B).numpy(),
+    np.testing.assert_allclose(data.objective(tone, None, f, B, H).numpy(), 1.0, rtol=1e-6)
+    np.testing.assert_allclose(data.objective(a, None, f, B, H).numpy(),
                                (data.static_objective(a, f, B) / data.static_objective(tone, f, B)).numpy(), rtol=1e-6)
-    teacher = float(data.objective(torch.from_numpy(y), None, f, B).mean())
+    teacher = float(data.objective(torch.from_numpy(y), None, f, B, H).mean())
+    # With a task weight β the effector's share of the residual, ‖H s‖², counts 1 + β times.
+    from biolab.train.motor import limit_forces
+
+    heavy = MotorData(dataset, "coordination", options={"task_weight": 10.0})
+    r = torch.einsum("nij,nj->ni", f[..., :-1], a) - f[..., -1]
+    cut, mu = limit_forces(B, r)
+    hand = (torch.einsum("nij,nj->ni", H, r + torch.einsum("nij,nj->ni", cut, mu)) ** 2).sum(-1)
+    assert float(hand.min()) > 0
+    np.testing.assert_allclose(heavy.static_objective(a, f, B, H).numpy(),
+                               (data.static_objective(a, f, B) + 10.0 * hand).numpy(), rtol=1e-5)
+    np.testing.assert_allclose(heavy.objective(tone, None, f, B, H).numpy(), 1.0, rtol=1e-6)
     log = read_log(tmp_path / "c" / "log.csv")
     assert teacher < log[-1]["train_loss"] < 0.3 < log[0]["train_loss"], (teacher, log[-1]["train_loss"])
     assert abs(model.meta["best"]["val_mse"] - min(r["val_mse"] for r in log)) < 1e-9
@@ -178,12 +190,13 @@ def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics
 
     from biolab.nets import step_reach
 
-    path = fit(dataset, tmp_path / "p", eye="coordination", paced=True, net={"hidden": [64, 64]}, epochs=40,
+    path = fit(dataset, tmp_path / "p", eye="coordination", coordination_options={"paced": True},
+               net={"hidden": [64, 64]}, epochs=40,
                batch=20, val_fraction=0.34, patience=40, lr=3e-3, progress=False)
     model = load_model(path)
-    assert model.pace is not None and model.bounded and model.meta["config"]["paced"]
-    data = MotorData(dataset, "coordination", paced=True)
-    x, y, f, B = (np.concatenate(v) for v in zip(*(data.read_chunk(i) for i in range(data.n))))
+    assert model.pace is not None and model.bounded and model.meta["config"]["coordination_options"]["paced"]
+    data = MotorData(dataset, "coordination", options={"paced": True})
+    x, y, f, B, H = (np.concatenate(v) for v in zip(*(data.read_chunk(i) for i in range(data.n))))
     stored = _arrays(dataset)
     act = stored["voluntary"][:, ::2, -63:].reshape(-1, 63)
     assert x.shape == (120, 177) and np.array_equal(x[:, -63:], act)
@@ -197,13 +210,21 @@ def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics
     for ctrl, bound in ((0.0, lo), (1.0, hi)):
         want = [[a + dt * mujoco.mju_muscleDynamics(ctrl, a, q) for a, q in zip(row, prm)] for row in some]
         np.testing.assert_allclose(bound, want, rtol=1e-12)
+    # Training redraws the current activations of about half the samples, nothing else.
+    arrays = (x, y, f, B, H)
+    x2, *rest = data.perturb(arrays, np.random.default_rng(0))
+    redrawn = (x2[:, -63:] != x[:, -63:]).any(1)
+    assert 0.3 < redrawn.mean() < 0.7 and x2[:, -63:].min() >= 0 and x2[:, -63:].max() <= 1
+    assert np.array_equal(x2[:, :-63], x[:, :-63]) and all(a is b for a, b in zip(rest, arrays[1:]))
+    assert np.array_equal(data.perturb(arrays, np.random.default_rng(0))[0], x2)
+    assert MotorData(dataset, "coordination").perturb(arrays, np.random.default_rng(0)) is arrays
     with torch.no_grad():
         a = model(torch.from_numpy(x))
     lo, hi = step_reach(torch.from_numpy(x[:, -63:]), model.pace)
     assert bool(((lo <= a) & (a <= hi)).all()) and bool((hi - lo).min() > 0)
     # The teacher solved the same objective within the same reach: the network cannot do better.
-    f, B = torch.from_numpy(f), torch.from_numpy(B)
-    net, teacher = data.objective(a, None, f, B), data.objective(torch.from_numpy(y), None, f, B)
+    f, B, H = torch.from_numpy(f), torch.from_numpy(B), torch.from_numpy(H)
+    net, teacher = data.objective(a, None, f, B, H), data.objective(torch.from_numpy(y), None, f, B, H)
     assert bool((net >= teacher - 1e-4).all())
     log = read_log(tmp_path / "p" / "log.csv")
     assert float(teacher.mean()) < log[-1]["train_loss"] < 0.5 * log[0]["train_loss"], log[-1]["train_loss"]
@@ -224,10 +245,14 @@ def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics
     controller.reset(d, stored["target"][0].astype(float))
     for _ in range(5):
         np.testing.assert_allclose(controller.step(d), chosen[-1], rtol=0, atol=1e-6)
-    with pytest.raises(BiolabError, match="only the coordination DNN can be paced, not the voluntary"):
-        fit(dataset, tmp_path / "w", eye="voluntary", paced=True, epochs=1, val_fraction=0.34, progress=False)
-    with pytest.raises(BiolabError, match="only the coordination DNN can be paced"):
-        fit_motor(dataset, tmp_path / "w2", paced=True)
+    with pytest.raises(BiolabError, match=r"only the coordination DNN takes coordination options \(paced\), not the voluntary"):
+        fit(dataset, tmp_path / "w", eye="voluntary", coordination_options={"paced": True}, epochs=1,
+            val_fraction=0.34, progress=False)
+    with pytest.raises(BiolabError, match="coordination options apply to the coordination DNN"):
+        fit_motor(dataset, tmp_path / "w2", coordination_options={"paced": True})
+    for wrong, message in (({"pace": True}, "unknown coordination option"), ({"task_weight": -1}, "must be >= 0")):
+        with pytest.raises(BiolabError, match=message):
+            MotorData(dataset, "coordination", options=wrong)
 
 
 def test_limit_forces_push_and_never_pull(dataset):
@@ -265,7 +290,7 @@ def test_an_older_format_is_refused_with_the_command_that_makes_a_new_one(datase
     old = tmp_path / "old"
     shutil.copytree(dataset, old)
     zarr.open_group(str(old)).attrs["format"] = "biolab.motor/3"
-    with pytest.raises(BiolabError, match=r"expected 'biolab.motor/4'; make one with `biolab synth motor"):
+    with pytest.raises(BiolabError, match=r"expected 'biolab.motor/5'; make one with `biolab synth motor"):
         fit(old, tmp_path / "run", eye="coordination", epochs=1, progress=False)
 
 

@@ -387,3 +387,44 @@ def test_demand_is_the_problem_the_teacher_solves(arm, data, body):
         if k % 20 == 0:
             _check_demand(motor_teacher(body, "right_leg"), d, controller.path.at(d.time - controller.start_time)[0], checked)
     assert checked["no limits"] >= 2 and checked["limits"] >= 2, checked
+
+
+def test_the_task_factor_is_the_share_of_the_residual_the_hand_feels(body):
+    # MuJoCo is the oracle: a torque error r on the arm's DOFs (the muscles' torque minus the
+    # demand, for random activations) changes the hand's acceleration by J Δq̈ under the
+    # equality constraints (mj_forward with qfrc_applied = r); the same with unit hand forces
+    # gives the constrained task inertia Λ. The task factor H maps the residual s = C a − d to
+    # Λ^(1/2) J Δq̈, and its rows are orthonormal.
+    from biolab.control import motor_teacher, start_random_reach
+
+    m, d = body.model, body.data
+    teacher = motor_teacher(body, "left_arm")
+    D, rng, checked = teacher.dofs, np.random.default_rng(4), 0
+    jac = np.zeros((3, m.nv))
+
+    def hand_acceleration(force):
+        mujoco.mj_forward(m, d)
+        before = jac @ d.qacc
+        d.qfrc_applied[D] = force
+        mujoco.mj_forward(m, d)
+        d.qfrc_applied[:] = 0.0
+        return jac @ d.qacc - before
+
+    while checked < 2:
+        target = start_random_reach(body, "left_arm", rng)
+        mujoco.mj_forward(m, d)
+        dem = teacher.demand(d, target)
+        if dem.limits.shape[0]:
+            continue
+        H = dem.task_factor()
+        np.testing.assert_allclose(H @ H.T, np.eye(3), atol=1e-9)
+        C, dd, _ = dem.residual_factor()
+        a = rng.uniform(0, 0.5, len(teacher.actuators))
+        s = C @ a - dd
+        mujoco.mj_jacSite(m, d, jac, None, teacher.site)
+        inv_task_inertia = np.column_stack([hand_acceleration(jac[i, D]) for i in range(3)])
+        vals, vecs = np.linalg.eigh(0.5 * (inv_task_inertia + inv_task_inertia.T))
+        want = vecs @ np.diag(vals ** -0.5) @ vecs.T @ hand_acceleration(dem.effect.T @ a - dem.torque)
+        np.testing.assert_allclose(H @ s, want, rtol=0, atol=2e-3 * np.linalg.norm(want))
+        assert np.linalg.norm(H @ s) < 0.9 * np.linalg.norm(s)       # the hand feels only a share
+        checked += 1

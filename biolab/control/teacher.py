@@ -24,6 +24,7 @@ the 10-40 ms activation time constants.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import mujoco
 import numpy as np
@@ -101,6 +102,8 @@ class Demand:
         ``(m,)`` the activations activation dynamics can reach in one step.
     qacc, error : numpy.ndarray
         The desired accelerations and the task error (:class:`Command`).
+    jacobian : numpy.ndarray
+        ``(3, d)`` the task's Jacobian on the complex's DOFs (the effector's point or rotation).
     """
 
     torque: np.ndarray
@@ -113,6 +116,7 @@ class Demand:
     upper: np.ndarray
     qacc: np.ndarray
     error: np.ndarray
+    jacobian: np.ndarray
 
     def residual_factor(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(C, d, B)`` with ``min_{μ ≥ 0} ‖C a − d + B μ‖²`` the static optimisation's residual
@@ -132,19 +136,38 @@ class Demand:
         inverse inertia, and relative damping of it changed this residual five-fold on myo_sim's
         arm.
         """
-        Li = self.weight
-        dofs = Li.shape[0]
-        N = np.eye(dofs)
-        E = Li @ self.constraints.T
-        if E.shape[1]:
-            U, sv, _ = np.linalg.svd(E)
-            rank = int(np.sum(sv > 1e-10 * sv[0])) if sv[0] > 0 else 0
-            N = U[:, rank:]
-        pad = np.zeros((dofs - N.shape[1], dofs))
-        T = np.vstack([N.T, pad]) @ Li
-        B = np.zeros((dofs, dofs))
+        T = np.vstack([self._free.T, np.zeros((self.weight.shape[0] - self._free.shape[1], self.weight.shape[0]))]) @ self.weight
+        B = np.zeros((T.shape[0], T.shape[0]))
         B[:, :self.limits.shape[0]] = T @ self.limits.T
         return T @ self.effect.T, T @ self.torque, B
+
+    @cached_property
+    def _free(self) -> np.ndarray:
+        """``N``: an orthonormal basis of what ``L⁻¹ Rᵀ`` does not span (:meth:`residual_factor`)."""
+        E = self.weight @ self.constraints.T
+        if not E.shape[1]:
+            return np.eye(self.weight.shape[0])
+        U, sv, _ = np.linalg.svd(E)
+        rank = int(np.sum(sv > 1e-10 * sv[0])) if sv[0] > 0 else 0
+        return U[:, rank:]
+
+    def task_factor(self) -> np.ndarray:
+        """``(3, dofs)`` ``H``: the task's share of a :meth:`residual_factor` residual.
+
+        For the residual ``s = C a − d + B μ`` the effector's acceleration error is ``P s`` with
+        ``P = J L⁻ᵀ N`` (zero columns for the padding): the torque error moves the complex by
+        ``M⁻¹`` with the equality forces taking their share. ``H = (P Pᵀ)^(-1/2) P`` weighs it
+        by the task's own inertia ``Λ = (J M⁻¹ Jᵀ)⁻¹`` (constrained): its rows are orthonormal,
+        so ``‖H s‖² ≤ ‖s‖²`` is the part of the residual the effector feels, in the residual's
+        units. The static optimisation puts almost none of its residual there (it could: the
+        muscles can move the hand as asked), a network trained on ``‖s‖²`` alone need not
+        (README, motor networks).
+        """
+        N = self._free
+        P = np.zeros((3, self.weight.shape[0]))
+        P[:, :N.shape[1]] = self.jacobian @ self.weight.T @ N
+        vals, vecs = np.linalg.eigh(P @ P.T)
+        return (vecs / np.sqrt(np.maximum(vals, 1e-12 * vals.max()))) @ vecs.T @ P
 
 
 class MinimumJerk:
@@ -377,7 +400,8 @@ class Teacher:
         gain, bias = force_affine(m, data, self.actuators)
         moments = moment_matrix(m, data)[np.ix_(self.actuators, D)]
         lower, upper = activation_bounds(m, data, self.actuators)
-        return Demand(tau - moments.T @ bias, moments * gain[:, None], J_eq, into, M_D, weight, lower, upper, qacc, error)
+        return Demand(tau - moments.T @ bias, moments * gain[:, None], J_eq, into, M_D, weight, lower, upper, qacc, error,
+                      jac)
 
     # -- pieces -----------------------------------------------------------------------------
     def _task(self, data, target) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

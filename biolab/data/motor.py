@@ -26,7 +26,7 @@ a force pulse on the effector's body during the hold (random direction, magnitud
 ``push_n`` newtons, :data:`PUSH_S` long) makes the muscles stretch: those are the reflex DNN's
 informative samples.
 
-Format ``biolab.motor/4`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
+Format ``biolab.motor/5`` (zarr group, first axis trials, chunked by ``attrs["chunk"]`` trials)
 --------------------------------------------------------------------------------------------
 ``voluntary``  (n, S, Fv) float32 voluntary state per step (S = settle / timestep steps): the
                 voluntary DNN's inputs, then the current activations (:mod:`biolab.control.features`)
@@ -46,6 +46,7 @@ Format ``biolab.motor/4`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``limits``     (n, K, D, D)  float32 and its ``B``: ``min_{μ ≥ 0} ‖C a − d + B μ‖²`` is the static
                 optimisation's residual term for any activations ``a`` (one-sided joint-limit
                 forces ``μ``), what the coordination DNN is trained on (:mod:`biolab.train.motor`)
+``task``       (n, K, 3, D)  float32 and ``Demand.task_factor``: the effector's share of that residual
 
 attrs: ``complex``, ``teacher_tone`` and ``teacher_effort_weight`` (the static optimisation's
 ``a_rest`` and ``w``), ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
@@ -87,7 +88,7 @@ DEFAULTS = dict(noise=0.02, push_share=0.5)
 PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
 
 LAYOUT = store.Layout(
-    format="biolab.motor/4",
+    format="biolab.motor/5",
     arrays={
         "voluntary": (lambda f: (f["steps"], f["voluntary"]), "float32"),
         "reflex": (lambda f: (f["steps"], f["reflex"]), "float32"),
@@ -103,6 +104,7 @@ LAYOUT = store.Layout(
         "torque": (lambda f: (f["factor_steps"], f["dofs"]), "float32"),
         "factor": (lambda f: (f["factor_steps"], f["dofs"], f["muscles"] + 1), "float32"),
         "limits": (lambda f: (f["factor_steps"], f["dofs"], f["dofs"]), "float32"),
+        "task": (lambda f: (f["factor_steps"], 3, f["dofs"]), "float32"),
     },
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
               "teacher_tone", "teacher_effort_weight", "noise", "push_share", "push_n", "body"),
@@ -218,12 +220,14 @@ class _Demonstrator:
             self.rows["torque"] = np.empty((K, len(f.dofs)), np.float32)
             self.rows["factor"] = np.empty((K, len(f.dofs), f.muscles + 1), np.float32)
             self.rows["limits"] = np.empty((K, len(f.dofs), len(f.dofs)), np.float32)
+            self.rows["task"] = np.empty((K, 3, len(f.dofs)), np.float32)
         cmd = self.teacher.command(data, *reference, desired=True)
         if k % FACTOR_EVERY == 0:
             C, d, B = cmd.demand.residual_factor()
             self.rows["torque"][k // FACTOR_EVERY] = cmd.demand.torque
             self.rows["factor"][k // FACTOR_EVERY] = np.concatenate([C, d[:, None]], axis=1)
             self.rows["limits"][k // FACTOR_EVERY] = B
+            self.rows["task"][k // FACTOR_EVERY] = cmd.demand.task_factor()
         delta = cmd.solution.activation - data.act[f.actadr]
         self.rows["voluntary"][k] = f.voluntary(data, reference)
         self.rows["reflex"][k] = f.reflex(data, controller.held)

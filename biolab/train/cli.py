@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .config import DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
+from .config import COORDINATION_DEFAULTS, DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
 
 
 def _net(args) -> dict | None:
@@ -14,11 +14,17 @@ def _net(args) -> dict | None:
     return net or None
 
 
+def _coordination_options(args) -> dict | None:
+    options = {k: v for k, v in (("paced", args.paced or None), ("task_weight", args.task_weight)) if v is not None}
+    return options or None
+
+
 def cmd_train_motor(args) -> None:
     from .motor import fit_motor
 
     paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, voluntary=not args.coordination_only,
-                      coordination=args.coordination or args.coordination_only, paced=args.paced,
+                      coordination=args.coordination or args.coordination_only,
+                      coordination_options=_coordination_options(args),
                       net=_net(args), epochs=args.epochs,
                       batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule,
                       seed=args.seed, patience=args.patience, device=args.device, resume=args.resume)
@@ -111,6 +117,9 @@ def add_commands(sub) -> None:
     t.add_argument("--paced", action="store_true",
                    help="a paced coordination DNN: it also reads the current activations and gives the next "
                         "step's, within what activation dynamics reach in one step")
+    t.add_argument("--task-weight", type=float, default=None, metavar="BETA",
+                   help="weight of the effector's share of the torque residual in the coordination DNN's "
+                        "objective (default %s)" % COORDINATION_DEFAULTS["task_weight"])
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the runs in OUT")

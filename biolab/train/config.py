@@ -42,3 +42,9 @@ SCALE_NAMES = ("tiny", "reduced", "full")
 #: reading) or a cosine from ``lr`` to 0 over the configured epochs (Loshchilov & Hutter 2017;
 #: ``lr_decay`` unused), which the coordination DNN's prototypes trained with.
 LR_SCHEDULES = ("inverse_time", "cosine")
+
+#: Options of a motor coordination DNN (:func:`biolab.train.motor.coordination_options`) and their
+#: defaults: ``paced`` (outputs within one step of activation dynamics, :mod:`biolab.train.motor`)
+#: and ``task_weight``, the weight ``β`` of the effector's share of the residual in its objective
+#: (:meth:`biolab.train.MotorData.static_objective`).
+COORDINATION_DEFAULTS = {"paced": False, "task_weight": 0.0}

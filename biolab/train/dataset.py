@@ -79,6 +79,11 @@ class ChunkedData:
     def informative(self, x: np.ndarray) -> np.ndarray:
         """Which input rows can predict their labels (validation counts only those): all."""
         return np.ones(len(x), dtype=bool)
+
+    def perturb(self, arrays: tuple[np.ndarray, ...], rng: np.random.Generator) -> tuple[np.ndarray, ...]:
+        """A chunk's arrays (``read_chunk``'s) as the training stream feeds them: unchanged here;
+        a dataset whose samples stay valid under some change of their inputs may draw one."""
+        return arrays
     units = "deg"
     outputs = ("dtheta", "dphi")
     num_outputs = 2
@@ -224,11 +229,14 @@ class ChunkStream:
         ``False`` reads chunks and rows in order (validation).
     buffer_chunks
         How many decoded chunks to shuffle together; the memory bound.
+    perturb
+        Pass each chunk through the dataset's ``perturb`` (training), seeded by ``seed``, the
+        epoch and the chunk.
     """
 
     def __init__(self, data: ChunkedData, rows: list[np.ndarray], batch: int, seed: int = 0,
-                 shuffle: bool = True, buffer_chunks: int = 4):
-        self.data, self.rows = data, rows
+                 shuffle: bool = True, buffer_chunks: int = 4, perturb: bool = False):
+        self.data, self.rows, self.perturb = data, rows, perturb
         self.batch = check_range("training", "batch", batch, 1, None, integer=True)
         self.buffer_chunks = check_range("training", "buffer_chunks", buffer_chunks, 1, None, integer=True)
         self.seed, self.shuffle = int(seed), shuffle
@@ -243,6 +251,12 @@ class ChunkStream:
     def __len__(self) -> int:
         return -(-self.num_rows // self.batch)
 
+    def _read(self, i: int, epoch: int) -> tuple[np.ndarray, ...]:
+        arrays = self.data.read_chunk(i, self.rows[i])
+        if self.perturb:
+            arrays = self.data.perturb(arrays, np.random.default_rng([self.seed, int(epoch), i, 11]))
+        return arrays
+
     def epoch(self, epoch: int = 0) -> Iterator[tuple[np.ndarray, ...]]:
         """Yield batches of one epoch: ``(inputs, labels)`` float32, plus whatever further
         per-sample arrays the dataset's ``read_chunk`` gives (a coordination DNN's objective)."""
@@ -254,7 +268,7 @@ class ChunkStream:
         for g in range(0, len(order), self.buffer_chunks):
             parts = [] if carry is None else [carry]
             for i in order[g:g + self.buffer_chunks]:
-                parts.append(self.data.read_chunk(int(i), self.rows[i]))
+                parts.append(self._read(int(i), epoch))
                 self.held += 1
                 self.max_held = max(self.max_held, self.held)
             arrays = [np.concatenate(a) for a in zip(*parts)]

@@ -53,12 +53,36 @@ import numpy as np
 
 from ..errors import BiolabError
 from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
+from .config import COORDINATION_DEFAULTS
 from .dataset import ChunkedData
 
-FORMAT = "biolab.motor/4"
+FORMAT = "biolab.motor/5"
 #: Coordinate-descent sweeps of :func:`limit_forces` (on a leg's steps 4 already give NNLS's optimum but on 0.2%).
 LIMIT_SWEEPS = 6
 PARTS = ("voluntary", "reflex", "coordination")
+#: The paced coordination DNN's training samples whose current activations are redrawn
+#: (:meth:`MotorData.perturb`), and the spread of the redraw (activation).
+PACED_PERTURB_SHARE = 0.5
+PACED_PERTURB_SPREAD = 0.25
+
+
+def coordination_options(part: str, options: dict | None) -> dict | None:
+    """``options`` completed with :data:`COORDINATION_DEFAULTS` and checked, for the
+    coordination DNN; ``None`` for the other parts (which take none)."""
+    if part != "coordination":
+        if options:
+            raise BiolabError(f"only the coordination DNN takes coordination options ({', '.join(options)}), "
+                              f"not the {part} DNN")
+        return None
+    options = {**COORDINATION_DEFAULTS, **(options or {})}
+    unknown = set(options) - set(COORDINATION_DEFAULTS)
+    if unknown:
+        raise BiolabError(f"unknown coordination option(s) {', '.join(sorted(unknown))}; "
+                          f"allowed: {', '.join(COORDINATION_DEFAULTS)}")
+    weight = float(options["task_weight"])
+    if not weight >= 0:
+        raise BiolabError(f"task_weight {options['task_weight']!r} must be >= 0 (0: the static optimisation's own objective)")
+    return {"paced": bool(options["paced"]), "task_weight": weight}
 
 
 class MotorData(ChunkedData):
@@ -73,14 +97,15 @@ class MotorData(ChunkedData):
     base_model
         For the reflex: a voluntary model (loaded, or a model file) whose predictions are
         subtracted from the labels (module docstring).
-    paced
-        For the coordination DNN: the paced variant (module docstring), whose inputs end with
-        the current activations and whose labels are the teacher's bounded activations.
+    options
+        For the coordination DNN, :func:`coordination_options`: ``paced`` (module docstring:
+        inputs that end with the current activations, the teacher's bounded activations as
+        labels) and ``task_weight``.
     """
 
     units = "activation"
 
-    def __init__(self, path, part: str = "voluntary", base_model=None, paced: bool = False):
+    def __init__(self, path, part: str = "voluntary", base_model=None, options: dict | None = None):
         import zarr
 
         self.path = Path(path)
@@ -104,10 +129,11 @@ class MotorData(ChunkedData):
         self.first_step = int(f["hold_step"]) if part == "reflex" else 0
         self.samples_per_row = int(f["steps"]) - self.first_step
         self.num_outputs = int(f["muscles"])
-        if paced and part != "coordination":
-            raise BiolabError(f"only the coordination DNN can be paced, not the {part} DNN")
-        self.paced = bool(paced)
+        self.options = coordination_options(part, options)
+        self.paced = bool(self.options and self.options["paced"])
+        paced = self.paced
         if part == "coordination":
+            self.task_weight = self.options["task_weight"]
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
             self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if paced else 0)
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
@@ -147,7 +173,8 @@ class MotorData(ChunkedData):
 
     def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``;
-        for the coordination DNN also the problems' factors ``(m·K, D, M+1)``."""
+        for the coordination DNN also the problems' ``factor`` ``(m·K, D, M+1)``, ``limits`` ``(m·K, D, D)``
+        and ``task`` ``(m·K, 3, D)``."""
         start, stop = self.bounds(i)
         pick = slice(None) if rows is None else rows
         if self.part == "coordination":
@@ -182,27 +209,57 @@ class MotorData(ChunkedData):
             y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K]
         x = np.concatenate(inputs, axis=-1).reshape(-1, self.num_features)
         y = y.reshape(-1, M)
-        factor = np.asarray(self.group["factor"][start:stop])[pick]
-        limits = np.asarray(self.group["limits"][start:stop])[pick]
-        return (np.ascontiguousarray(x), np.ascontiguousarray(y), factor.reshape(-1, *factor.shape[2:]),
-                limits.reshape(-1, *limits.shape[2:]))
+        problem = [np.asarray(self.group[k][start:stop])[pick] for k in ("factor", "limits", "task")]
+        return (np.ascontiguousarray(x), np.ascontiguousarray(y), *(a.reshape(-1, *a.shape[2:]) for a in problem))
 
-    def static_objective(self, activation, factor, limits):
-        """Per sample, the static optimisation's objective ``min_{μ ≥ 0} ‖C a − d + B μ‖² +
-        w ‖a − a_rest‖²`` (torch tensors; ``factor`` is ``[C | d]``, ``limits`` is ``B``, module
-        docstring). The gradient is the envelope theorem's: ``μ`` is solved without it."""
+    def perturb(self, arrays, rng):
+        """A paced coordination DNN's training samples with their current activations redrawn.
+
+        In a share :data:`PACED_PERTURB_SHARE` of the samples, ``act`` (the last M inputs)
+        becomes ``clip(act + c + σ ε, 0, 1)``: a common shift ``c ~ U(−s, s)`` and per-muscle
+        noise ``ε ~ N(0, 1)`` of spread ``σ ~ U(0, s)``, ``s`` :data:`PACED_PERTURB_SPREAD`.
+        Each sample is still a true problem: the force is affine in the activation, so the
+        step's ``(C, d, B)`` does not depend on it, and only the bounds the output layer puts on
+        the next activation move. Without the redraw the network only ever saw activations
+        within the data's noise (0.02) of the teacher's and, driving the arm itself, let them
+        sink (README, motor networks). The labels of redrawn samples are not the teacher's
+        any more; the objective does not read them. Other parts: unchanged.
+        """
+        if not self.paced:
+            return arrays
+        x, *rest = arrays
+        M = self.num_outputs
+        n = len(x)
+        redraw = rng.random(n) < PACED_PERTURB_SHARE
+        spread = PACED_PERTURB_SPREAD
+        shift = rng.uniform(-spread, spread, (n, 1))
+        noise = rng.uniform(0.0, spread, (n, 1)) * rng.standard_normal((n, M))
+        x = x.copy()
+        x[redraw, -M:] = np.clip(x[redraw, -M:] + (shift + noise)[redraw], 0.0, 1.0)
+        return (x, *rest)
+
+    def static_objective(self, activation, factor, limits, task=None):
+        """Per sample, the static optimisation's objective ``‖s‖² + w ‖a − a_rest‖²`` with
+        ``s = C a − d + B μ`` and ``μ = argmin_{μ ≥ 0} ‖s‖²`` (torch tensors; ``factor`` is
+        ``[C | d]``, ``limits`` is ``B``, module docstring), plus ``β ‖H s‖²`` with ``task``
+        ``H`` (``Demand.task_factor``: the effector's share of the residual) and ``β`` the
+        ``task_weight`` option. The gradient is the envelope theorem's: ``μ`` is solved without it
+        (the limits push as the body's dynamics make them, whatever ``β``)."""
         residual = (factor[..., :-1] @ activation.unsqueeze(-1)).squeeze(-1) - factor[..., -1]
         B, mu = limit_forces(limits, residual)
         residual = residual + (B @ mu.unsqueeze(-1)).squeeze(-1)
-        return (residual ** 2).sum(-1) + self.effort_weight * ((activation - self.rest) ** 2).sum(-1)
+        value = (residual ** 2).sum(-1) + self.effort_weight * ((activation - self.rest) ** 2).sum(-1)
+        if task is not None and self.task_weight:
+            value = value + self.task_weight * ((task @ residual.unsqueeze(-1)).squeeze(-1) ** 2).sum(-1)
+        return value
 
-    def _objective(self, activation, label, factor, limits):
+    def _objective(self, activation, label, factor, limits, task):
         """The coordination DNN's ``objective``: :meth:`static_objective` relative to its value at
         the tone ``a = a_rest`` (module docstring), so the tone scores 1. ``label`` is not used:
         the network is not fitted to the teacher's activations."""
         tone = activation.new_full(activation.shape, self.rest)
-        return (self.static_objective(activation, factor, limits)
-                / self.static_objective(tone, factor, limits).clamp_min(1e-12))
+        return (self.static_objective(activation, factor, limits, task)
+                / self.static_objective(tone, factor, limits, task).clamp_min(1e-12))
 
     def __repr__(self) -> str:
         return (f"MotorData({str(self.path)!r}, {self.part}: {self.n:,} trials of {self.samples_per_row} "
@@ -254,12 +311,12 @@ def limit_forces(limits, residual, sweeps: int = LIMIT_SWEEPS):
     return B, mu
 
 
-def open_training_data(path, part: str, base_model=None, paced: bool = False) -> ChunkedData:
+def open_training_data(path, part: str, base_model=None, coordination_options: dict | None = None) -> ChunkedData:
     """The dataset at ``path`` for network ``part``, whatever its kind (foveation, limb vision or motor).
 
     ``part`` is the eye (``left``/``right``) of a foveation or limb vision dataset, the network
-    (``voluntary``/``reflex``/``coordination``) of a motor dataset; ``paced`` a paced
-    coordination DNN's (:class:`MotorData`).
+    (``voluntary``/``reflex``/``coordination``) of a motor dataset; ``coordination_options``
+    the coordination DNN's (:class:`MotorData`).
     """
     from .dataset import FORMAT as FOVEATION_FORMAT
     from .dataset import FoveationData
@@ -274,9 +331,10 @@ def open_training_data(path, part: str, base_model=None, paced: bool = False) ->
     except Exception:  # FoveationData gives the one-line error for a missing or foreign folder
         pass
     if isinstance(fmt, str) and fmt.startswith("biolab.motor/"):      # older versions: MotorData says so
-        return MotorData(path, part, base_model, paced)
-    if paced:
-        raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; only a motor coordination DNN can be paced")
+        return MotorData(path, part, base_model, coordination_options)
+    if coordination_options:
+        raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; coordination options apply to a motor "
+                          "coordination DNN only")
     if base_model is not None:
         raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; a base model applies to motor reflex networks only")
     if fmt == LIMB_FORMAT:
@@ -285,7 +343,7 @@ def open_training_data(path, part: str, base_model=None, paced: bool = False) ->
 
 
 def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, voluntary: bool = True,
-              paced: bool = False, **kwargs) -> dict[str, Path]:
+              coordination_options: dict | None = None, **kwargs) -> dict[str, Path]:
     """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual, and
     optionally its coordination DNN.
 
@@ -302,8 +360,8 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         Also train the coordination DNN (``coordination/``; module docstring).
     voluntary
         Train the voluntary DNN (``False`` with ``coordination``: the coordination DNN alone).
-    paced
-        Make the coordination DNN paced (module docstring).
+    coordination_options
+        The coordination DNN's :func:`coordination_options` (``paced``, ``task_weight``).
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
@@ -320,11 +378,13 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         raise BiolabError(f"{dataset_dir} is not a {FORMAT} dataset; make one with `biolab synth motor`")
     if not voluntary and not coordination:
         raise BiolabError("nothing to train: without the voluntary DNN, ask for the coordination DNN")
-    if paced and not coordination:
-        raise BiolabError("only the coordination DNN can be paced: ask for it too (--coordination or --coordination-only)")
+    if coordination_options and not coordination:
+        raise BiolabError("coordination options apply to the coordination DNN: ask for it too "
+                          "(--coordination or --coordination-only)")
     paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)} if voluntary else {}
     if reflex and voluntary:
         paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
     if coordination:
-        paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination", paced=paced, **kwargs)
+        paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination",
+                                    coordination_options=coordination_options, **kwargs)
     return paths

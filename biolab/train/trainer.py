@@ -48,9 +48,10 @@ from .model_file import save_model
 
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "lr_schedule", "betas", "eps", "seed",
-                "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee", "paced")
+                "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee",
+                "coordination_options")
 #: What runs checkpointed before a key existed had, so that they still resume.
-_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "paced": False}
+_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "coordination_options": None}
 
 
 
@@ -61,7 +62,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         val_fraction: float = DEFAULTS["val_fraction"], device: str = "cpu", resume: bool = True,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
         procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
-        label_knee: float = 0.0, lr_schedule: str = "inverse_time", paced: bool = False) -> Path:
+        label_knee: float = 0.0, lr_schedule: str = "inverse_time",
+        coordination_options: dict | None = None) -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -110,9 +112,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Learn the labels compressed as ``k · asinh(y / k)`` (:mod:`biolab.nets.scaled`; label
         units, 0: plain MSE as the paper). The validation MSE is then that of the compressed
         labels (``_validate``).
-    paced
-        Motor coordination only: outputs within the activations one time step reaches, the
-        current activations among the inputs (:mod:`biolab.train.motor`).
+    coordination_options
+        Motor coordination DNN only: ``{"paced": bool, "task_weight": float}``
+        (:func:`biolab.train.motor.coordination_options`).
 
     Returns
     -------
@@ -124,7 +126,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   min_delta=min_delta, val_fraction=val_fraction, device=device, resume=resume,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
                   base_model=None if base_model is None else str(Path(base_model).resolve()),
-                  front=front, label_knee=label_knee, lr_schedule=lr_schedule, paced=bool(paced))
+                  front=front, label_knee=label_knee, lr_schedule=lr_schedule,
+                  coordination_options=coordination_options)
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -148,7 +151,8 @@ def _device(name: str) -> torch.device:
 
 
 def _open(kw) -> ChunkedData:
-    data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"], paced=kw["paced"])
+    data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"],
+                              coordination_options=kw["coordination_options"])
     if kw["pairs"] is not None:
         data.n = check_range("training", "pairs", kw["pairs"], 2, data.n, integer=True)
     return data
@@ -186,7 +190,8 @@ def _config(kw, data: ChunkedData) -> dict:
                 betas=list(DEFAULTS["betas"]), eps=DEFAULTS["eps"], seed=int(kw["seed"]),
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
-                base_model=kw["base_model"], paced=kw["paced"])
+                base_model=kw["base_model"],
+                coordination_options=getattr(data, "options", None))
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
@@ -215,7 +220,8 @@ def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 
     fed the first layer values of hundreds of σ and made the gradients spiky), and it would erase
     the irradiance ratios between photoreceptors and colour channels that a physical input
     carries. Inputs of mixed units (motor features) get their own spreads, floored at 1% of the
-    mean spread so that a constant input stays 0 instead of dividing by zero.
+    mean spread so that a constant input stays 0 instead of dividing by zero. The inputs are
+    those the training stream feeds (``ChunkedData.perturb``).
     """
     stage = make_front(front)
     width = stage.out_features(data.num_features)
@@ -223,7 +229,7 @@ def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 
     t1 = np.zeros(data.num_outputs); t2 = np.zeros(data.num_outputs); count = 0
     for i, r in enumerate(rows):
         if r.size:
-            x, y, *_ = data.read_chunk(i, r)
+            x, y, *_ = data.perturb(data.read_chunk(i, r), np.random.default_rng([i, 11]))
             x = stage(torch.from_numpy(x)).numpy().astype(np.float64)
             y = compress(torch.from_numpy(y).double(), knee).numpy()
             s1 += x.sum(0); s2 += (x * x).sum(0); t1 += y.sum(0); t2 += (y * y).sum(0)
@@ -278,7 +284,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
            val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
-           label_knee, lr_schedule, paced) -> None:
+           label_knee, lr_schedule, coordination_options) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -292,7 +298,8 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     cfg = _config(kw, data)
     ckpt = _check_out(out, cfg, resume)
     split = data.split(cfg["seed"], cfg["val_fraction"])
-    train = ChunkStream(data, split.train, cfg["batch"], seed=cfg["seed"], buffer_chunks=cfg["buffer_chunks"])
+    train = ChunkStream(data, split.train, cfg["batch"], seed=cfg["seed"], buffer_chunks=cfg["buffer_chunks"],
+                        perturb=True)
     val = ChunkStream(data, split.val, max(cfg["batch"], 1024), shuffle=False,
                       buffer_chunks=cfg["buffer_chunks"])
     stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(
