@@ -181,7 +181,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
             "bar_m": bar, "settle_s": settle,
-            "reflex": reflex is not None, "policies": list(reports), **summaries,
+            "reflex": reflex is not None,
+            "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
+            "policies": list(reports), **summaries,
             "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
 
@@ -198,8 +200,9 @@ def markdown(result: dict) -> str:
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
+    options = [k if v is True else f"{k} {v:g}" for k, v in (result.get("coordination_options") or {}).items() if v]
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
-            "coordination": "coordination DNN (teacher's torque computed)",
+            "coordination": f"coordination DNN{' (' + ', '.join(options) + ')' if options else ''} (teacher's torque computed)",
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
     lines = [f"{result['complex']}: {result['n']} {which}, error "

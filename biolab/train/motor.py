@@ -34,14 +34,18 @@ DNN's input is the stored voluntary state without its last M values, the current
   off as behaviour cloning's (7.2 against 19.9 cm, trained with a cosine step size), not yet
   within the bar. Its validation figure is the mean
   relative objective (the tone scores 1), not an MSE.
-- ``part="coordination", paced=True``: the *paced* coordination DNN. Its inputs end with the
+  Option ``task_weight`` ``β`` adds ``β ‖H s‖²``, the residual the effector feels
+  (``Demand.task_factor``): the teacher leaves almost none there, a network trained on the
+  kinetic metric alone leaves much (README, motor networks).
+- ``part="coordination"`` with option ``paced``: the *paced* coordination DNN. Its inputs end with the
   current activations and its outputs lie within what activation dynamics reach from them in
   one time step (:func:`~biolab.nets.step_reach`, the output layer of a paced
   :class:`~biolab.nets.ScaledNet`): the same objective, minimised within the same bounds as the
   teacher's own static optimisation, whose bounded activations (``act + delta``) are then its
   labels' optimum. The unpaced DNN gives the optimum without those bounds, which the controller
   approaches as fast as activation dynamics allow; on the arm its commanded activations changed
-  twice as much from step to step as the labels' (README, motor networks).
+  twice as much from step to step as the labels'. Measured, the paced network does worse
+  (README, motor networks): its one-step choices compound.
 """
 
 from __future__ import annotations
@@ -131,11 +135,10 @@ class MotorData(ChunkedData):
         self.num_outputs = int(f["muscles"])
         self.options = coordination_options(part, options)
         self.paced = bool(self.options and self.options["paced"])
-        paced = self.paced
         if part == "coordination":
             self.task_weight = self.options["task_weight"]
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
-            self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if paced else 0)
+            self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if self.paced else 0)
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
         else:
             self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
