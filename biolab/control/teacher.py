@@ -136,8 +136,9 @@ class Demand:
         inverse inertia, and relative damping of it changed this residual five-fold on myo_sim's
         arm.
         """
-        T = np.vstack([self._free.T, np.zeros((self.weight.shape[0] - self._free.shape[1], self.weight.shape[0]))]) @ self.weight
-        B = np.zeros((T.shape[0], T.shape[0]))
+        dofs, N = self.weight.shape[0], self._free
+        T = np.vstack([N.T, np.zeros((dofs - N.shape[1], dofs))]) @ self.weight
+        B = np.zeros((dofs, dofs))
         B[:, :self.limits.shape[0]] = T @ self.limits.T
         return T @ self.effect.T, T @ self.torque, B
 

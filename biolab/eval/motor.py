@@ -129,7 +129,10 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     body = body or build_body()
     m, d = body.model, body.data
     features = MotorFeatures.of(body, complex)
-    for model, inputs in ((voluntary, features.voluntary_inputs), (coordination, coordination is not None and features.coordination_inputs(coordination.pace is not None))):
+    expected = [(voluntary, features.voluntary_inputs)]
+    if coordination is not None:
+        expected.append((coordination, features.coordination_inputs(coordination.pace is not None)))
+    for model, inputs in expected:
         if model is not None and inputs != model.in_mean.shape[0]:
             raise BiolabError(f"the {model.meta['eye']} model expects {model.in_mean.shape[0]} inputs; this body's "
                               f"{complex} gives {inputs} (another body configuration?)")

@@ -71,10 +71,12 @@ class ChunkedData:
     #: the labels in training and validation, ``extra`` being what ``read_chunk`` gives after the
     #: labels; ``None``: MSE. ``bounded``: the outputs lie in (0, 1) (a logistic output);
     #: ``pace``: within one time step's reach of the activations the inputs end with
-    #: (:class:`~biolab.nets.ScaledNet`'s ``pace``; ``None``: not paced).
+    #: (:class:`~biolab.nets.ScaledNet`'s ``pace``; ``None``: not paced); ``options``: the
+    #: network's options recorded in the training configuration (a coordination DNN's).
     objective = None
     bounded = False
     pace = None
+    options = None
 
     def informative(self, x: np.ndarray) -> np.ndarray:
         """Which input rows can predict their labels (validation counts only those): all."""

@@ -191,7 +191,7 @@ def _config(kw, data: ChunkedData) -> dict:
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
                 base_model=kw["base_model"],
-                coordination_options=getattr(data, "options", None))
+                coordination_options=data.options)
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
