@@ -133,18 +133,19 @@ def test_recorded_problem_is_the_one_the_labels_solve(dataset):
 
 
 def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
-    """Trained on the objective alone (no labels), the coordination DNN's activations, in (0, 1),
+    """Trained on the relative objective alone (no labels), the coordination DNN's activations, in (0, 1),
     come to score far better on the steps it is trained on than the constant tone (which scores
     1: the objective is relative to it). (Two short
     training trials are too few to generalise to the third, so the best model by validation is
     an early one: the README measures generalisation at scale.)"""
     import torch
 
-    path = fit(dataset, tmp_path / "c", eye="coordination", net={"hidden": [64, 64]}, epochs=40, batch=20,
-               val_fraction=0.34, patience=40, lr=3e-3, progress=False)
+    relative = {"loss": "relative"}
+    path = fit(dataset, tmp_path / "c", eye="coordination", coordination_options=relative, net={"hidden": [64, 64]},
+               epochs=40, batch=20, val_fraction=0.34, patience=40, lr=3e-3, progress=False)
     model = load_model(path)
     assert model.bounded and model.meta["eye"] == "coordination"
-    data = MotorData(dataset, "coordination")
+    data = MotorData(dataset, "coordination", options=relative)
     split = data.split(0, 0.34)
     x, y, f, B, H = (np.concatenate(v) for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.train) if r.size)))
     assert x.shape == (80, 114) and y.shape == (80, 63) and f.shape == (80, 38, 64) and B.shape == (80, 38, 38)
@@ -162,7 +163,7 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     # With a task weight β the effector's share of the residual, ‖H s‖², counts 1 + β times.
     from biolab.train.motor import limit_forces
 
-    heavy = MotorData(dataset, "coordination", options={"task_weight": 10.0})
+    heavy = MotorData(dataset, "coordination", options={**relative, "task_weight": 10.0})
     r = torch.einsum("nij,nj->ni", f[..., :-1], a) - f[..., -1]
     cut, mu = limit_forces(B, r)
     hand = (torch.einsum("nij,nj->ni", H, r + torch.einsum("nij,nj->ni", cut, mu)) ** 2).sum(-1)
@@ -182,6 +183,43 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
         fit(dataset, tmp_path / "k", eye="coordination", label_knee=0.1, epochs=1, val_fraction=0.34, progress=False)
 
 
+def test_the_log_loss_scores_the_geometric_mean_of_the_relative_objective(dataset, tmp_path):
+    """With ``loss`` ``"log"`` (the default) each step adds the logarithm of its relative objective; the
+    validation figure, recomputed here from the best model on the validation trials, is the
+    geometric mean of the relative objective, and training drives it far below the tone's 1."""
+    import torch
+
+    path = fit(dataset, tmp_path / "log", eye="coordination", net={"hidden": [64, 64]},
+               epochs=20, batch=20, val_fraction=0.34, patience=20, lr=3e-3, progress=False)
+    model = load_model(path)
+    assert model.meta["config"]["coordination_options"] == {"paced": False, "task_weight": 0.0, "loss": "log"}
+    plain, data = MotorData(dataset, "coordination", options={"loss": "relative"}), MotorData(dataset, "coordination")
+    split = data.split(0, 0.34)
+
+    x, y, f, B, H = (torch.from_numpy(np.concatenate(v))
+                     for v in zip(*(data.read_chunk(i, r) for i, r in enumerate(split.val) if r.size)))
+    with torch.no_grad():
+        a = model(x)
+    relative = plain.objective(a, None, f, B, H)
+    np.testing.assert_allclose(data.objective(a, None, f, B, H).numpy(), relative.log().numpy(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(model.meta["best"]["val_mse"], float(relative.log().mean().exp()), rtol=1e-5)
+    log = read_log(tmp_path / "log" / "log.csv")
+    assert log[-1]["train_loss"] < np.log(0.3) < log[0]["train_loss"], (log[0]["train_loss"], log[-1]["train_loss"])
+    # A run checkpointed before the option existed trained on the relative loss: it resumes as
+    # that, and not as the log loss that is now the default.
+    from biolab.train.checkpoint import load_checkpoint, save_checkpoint
+
+    kw = dict(eye="coordination", net={"hidden": [16]}, epochs=1, batch=64, val_fraction=0.34, progress=False)
+    fit(dataset, tmp_path / "old", coordination_options={"loss": "relative"}, **kw)
+    state = load_checkpoint(tmp_path / "old" / "checkpoint.pt")
+    del state["config"]["coordination_options"]["loss"]
+    save_checkpoint(tmp_path / "old" / "checkpoint.pt", {k: v for k, v in state.items() if k != "format"})
+    with pytest.raises(BiolabError, match="coordination_options differ"):
+        fit(dataset, tmp_path / "old", resume=True, **{**kw, "epochs": 2})
+    fit(dataset, tmp_path / "old", coordination_options={"loss": "relative"}, resume=True, **{**kw, "epochs": 2})
+    assert len(read_log(tmp_path / "old" / "log.csv")) == 2
+
+
 def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics(body, dataset, tmp_path):
     """A paced coordination DNN reads the current activations and gives the next step's within
     the reach of MuJoCo's activation dynamics; there the teacher's bounded activations are the
@@ -190,12 +228,13 @@ def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics
 
     from biolab.nets import step_reach
 
-    path = fit(dataset, tmp_path / "p", eye="coordination", coordination_options={"paced": True},
+    paced = {"paced": True, "loss": "relative"}
+    path = fit(dataset, tmp_path / "p", eye="coordination", coordination_options=paced,
                net={"hidden": [64, 64]}, epochs=40,
                batch=20, val_fraction=0.34, patience=40, lr=3e-3, progress=False)
     model = load_model(path)
     assert model.pace is not None and model.bounded and model.meta["config"]["coordination_options"]["paced"]
-    data = MotorData(dataset, "coordination", options={"paced": True})
+    data = MotorData(dataset, "coordination", options=paced)
     x, y, f, B, H = (np.concatenate(v) for v in zip(*(data.read_chunk(i) for i in range(data.n))))
     stored = _arrays(dataset)
     act = stored["voluntary"][:, ::2, -63:].reshape(-1, 63)
@@ -250,7 +289,8 @@ def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics
             val_fraction=0.34, progress=False)
     with pytest.raises(BiolabError, match="coordination options apply to the coordination DNN"):
         fit_motor(dataset, tmp_path / "w2", coordination_options={"paced": True})
-    for wrong, message in (({"pace": True}, "unknown coordination option"), ({"task_weight": -1}, "must be >= 0")):
+    for wrong, message in (({"pace": True}, "unknown coordination option"), ({"task_weight": -1}, "must be >= 0"),
+                           ({"loss": "mse"}, "loss 'mse' is not one of relative, log")):
         with pytest.raises(BiolabError, match=message):
             MotorData(dataset, "coordination", options=wrong)
 
@@ -520,8 +560,11 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     assert main(["eval", "motor", str(tmp_path / "run" / "reflex" / "model.pt"), "--n", "1"]) == 2
     # The coordination DNN alone is a controller of its own; two of a kind are refused.
     coordination = str(tmp_path / "run" / "coordination" / "model.pt")
-    assert main(["eval", "motor", coordination, "--n", "1", "--no-teacher", "-o", str(tmp_path / "ev1")]) == 0
-    assert json.loads((tmp_path / "ev1" / "motor_eval.json").read_text())["policies"] == ["coordination"]
+    assert main(["eval", "motor", coordination, "--n", "1", "--no-teacher", "--coordination-omega", "14",
+                 "-o", str(tmp_path / "ev1")]) == 0
+    alone = json.loads((tmp_path / "ev1" / "motor_eval.json").read_text())
+    assert alone["policies"] == ["coordination"] and alone["coordination_omega"] == 14.0 and res["coordination_omega"] == 20.0
+    assert "coordination DNN (task law ω 14/s)" in capsys.readouterr().out
     assert main(["eval", "motor", coordination, coordination, "--n", "1"]) == 2
     assert "two coordination models" in capsys.readouterr().err
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2

@@ -389,6 +389,34 @@ def test_demand_is_the_problem_the_teacher_solves(arm, data, body):
     assert checked["no limits"] >= 2 and checked["limits"] >= 2, checked
 
 
+def test_a_demand_can_ask_for_its_own_task_bandwidth(arm, data):
+    # The task law ẍ* = ω² e + 2ω (v_ref − J q̇) − J̇ q̇ with the ω a demand is asked for: the
+    # desired accelerations meet it (no limit pressed; to 1e-3, the projection being damped by
+    # 1e-4 per row), and asking a teacher of ω 10
+    # for ω 20 gives the demand of a teacher of ω 20.
+    acts = muscle_actuators(arm)
+    rng = np.random.default_rng(5)
+    sample_posture(arm, data, np.arange(arm.njnt), rng)
+    data.qvel[:] = 0.2 * rng.standard_normal(arm.nv)
+    mujoco.mj_forward(arm, data)
+    site = arm.site("hand").id
+    target = data.site_xpos[site] + rng.uniform(-0.1, 0.1, 3)
+    jac, jac_dot, rot = np.zeros((3, arm.nv)), np.zeros((3, arm.nv)), np.zeros((3, arm.nv))
+    mujoco.mj_jacSite(arm, data, jac, rot, site)
+    mujoco.mj_jacDot(arm, data, jac_dot, rot, data.site_xpos[site], arm.site_bodyid[site])
+    teacher = Teacher(arm, acts, np.arange(arm.njnt), "hand", rest_activation=0.25)
+    stiff = Teacher(arm, acts, np.arange(arm.njnt), "hand", rest_activation=0.25, omega=20.0)
+    asked = teacher.demand(data, target, omega=20.0)
+    assert asked.limits.shape[0] == 0
+    for omega, dem in ((10.0, teacher.demand(data, target)), (20.0, asked)):
+        law = omega ** 2 * (target - data.site_xpos[site]) - 2 * omega * jac @ data.qvel - jac_dot @ data.qvel
+        full = np.zeros(arm.nv)
+        full[teacher.dofs] = dem.qacc
+        np.testing.assert_allclose(jac @ full, law, rtol=1e-3, atol=1e-3 * np.abs(law).max())
+    np.testing.assert_array_equal(asked.torque, stiff.demand(data, target).torque)
+    assert np.abs(asked.torque - teacher.demand(data, target).torque).max() > 1.0
+
+
 def test_the_task_factor_is_the_share_of_the_residual_the_hand_feels(body):
     # MuJoCo is the oracle: a torque error r on the arm's DOFs (the muscles' torque minus the
     # demand, for random activations) changes the hand's acceleration by J Δq̈ under the

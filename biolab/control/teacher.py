@@ -370,11 +370,14 @@ class Teacher:
             self._last_free, free = unbounded, unbounded.activation
         return Command(ctrl, sol, dem.qacc, dem.error, free, dem)
 
-    def demand(self, data: mujoco.MjData, target, velocity=None, acceleration=None) -> Demand:
+    def demand(self, data: mujoco.MjData, target, velocity=None, acceleration=None, *,
+               omega: float | None = None) -> Demand:
         """Stages 1-3 for the state in ``data``: the static optimisation's problem (:class:`Demand`).
 
-        The arguments are those of :meth:`command`, which solves what this returns.
+        The arguments are those of :meth:`command`, which solves what this returns; ``omega``
+        the task law's bandwidth for this demand (default the teacher's, :data:`TASK_OMEGA`).
         """
+        omega = self.omega if omega is None else float(omega)
         m, D = self.model, self.dofs
         error, jac, jac_dot = self._task(data, target)
         v_ref = np.zeros(3) if velocity is None else np.asarray(velocity, dtype=float)
@@ -385,7 +388,7 @@ class Teacher:
         weight = np.linalg.inv(np.linalg.cholesky(M_D))
         Minv = weight.T @ weight
         qvel = data.qvel[D]
-        xacc = a_ref + self.omega ** 2 * error + 2 * self.omega * (v_ref - jac @ qvel) - jac_dot @ qvel
+        xacc = a_ref + omega ** 2 * error + 2 * omega * (v_ref - jac @ qvel) - jac_dot @ qvel
         posture = self.posture_kp * (self.rest - data.qpos[self._qadr]) - self.posture_kd * qvel
         J_eq, aref, J_limit = self._constraints(data)
         rows, rhs = np.vstack([jac, J_eq]), np.concatenate([xacc, aref])

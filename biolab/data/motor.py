@@ -309,10 +309,13 @@ def _load_executor(cfg: MotorSynthConfig, body):
     if model.in_mean.shape[0] != inputs:
         raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} "
                           f"{part} DNN {inputs} (another body configuration?)")
+    entry = {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
+    if part == "voluntary":
+        return NetworkPolicy(model), entry
     # The coordination DNN meets a teacher's demand: its own, so the recording teacher's warm start
-    # is not disturbed.
-    policy = NetworkPolicy(model) if part == "voluntary" else CoordinationPolicy(model, motor_teacher(body, cfg.complex))
-    return policy, {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
+    # is not disturbed; with the task law it runs with (and is recorded with) in closed loop.
+    policy = CoordinationPolicy(model, motor_teacher(body, cfg.complex))
+    return policy, {**entry, "task_omega": policy.omega}
 
 
 def _executor_index(group, entry) -> int:

@@ -63,7 +63,8 @@ def cmd_eval_motor(args) -> None:
 
     voluntary, reflex, coordination = _motor_models(args.model)
     result = evaluate_motor(voluntary, reflex, coordination=coordination, complex=args.complex, n=args.n, seed=args.seed,
-                            teacher=not args.no_teacher, training_targets=args.training_targets)
+                            teacher=not args.no_teacher, training_targets=args.training_targets,
+                            coordination_omega=args.coordination_omega)
     save(result, args.output)
     print(markdown(result))
     print(f"wrote {args.output}/motor_eval.json and .md")
@@ -99,6 +100,8 @@ def add_commands(sub) -> None:
     p.add_argument("-o", "--output", default="out/eval_foveation", help="output folder")
     p.set_defaults(func=cmd_eval_foveation)
 
+    from ..control.policy import COORDINATION_OMEGA
+    from ..control.teacher import TASK_OMEGA
     from .motor import BARS, DEFAULT_N as MOTOR_N, DEFAULT_SEED as MOTOR_SEED
 
     p = ev.add_parser("motor", help="closed-loop reaches to unseen targets, motor DNNs vs the teacher")
@@ -108,6 +111,10 @@ def add_commands(sub) -> None:
     p.add_argument("--n", type=int, default=MOTOR_N, help=f"targets (default {MOTOR_N})")
     p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")
     p.add_argument("--no-teacher", action="store_true", help="skip the teacher on the same targets")
+    p.add_argument("--coordination-omega", type=float, metavar="W",
+                   help="bandwidth (rad/s) of the task law the coordination DNN meets (default per limb: %s; "
+                        "the teacher's is %g)" % (", ".join(f"{k} {v:g}" for k, v in COORDINATION_OMEGA.items()),
+                                                  TASK_OMEGA))
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: the first reach of each training chunk instead of unseen targets")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")

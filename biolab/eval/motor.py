@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BiolabError, check_range
+from ..train.config import COORDINATION_DEFAULTS, recorded_options
 
 #: The issue's bars on the median final error (m): the hand 2 cm, the foot 3 cm.
 BARS = {"left_arm": 0.02, "right_arm": 0.02, "left_leg": 0.03, "right_leg": 0.03}
@@ -63,7 +64,8 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
 
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
                    seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
-                   progress: bool = True, training_targets: bool = False, coordination=None) -> dict:
+                   progress: bool = True, training_targets: bool = False, coordination=None,
+                   coordination_omega: float | None = None) -> dict:
     """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
 
     Parameters
@@ -89,6 +91,10 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     coordination
         A loaded coordination model of the same complex (:mod:`biolab.train.motor`), run as a
         policy of its own (``"coordination"``).
+    coordination_omega
+        The bandwidth of the task law whose demand the coordination DNN meets (rad/s; default the
+        complex's :data:`~biolab.control.policy.COORDINATION_OMEGA`; the teacher and its labels
+        keep the teacher's own, with which the data were made).
 
     Returns
     -------
@@ -144,7 +150,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     if voluntary is not None:
         policies["network"] = NetworkPolicy(voluntary, reflex)
     if coordination is not None:
-        policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex))
+        policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex), coordination_omega)
     tpol = TeacherPolicy(motor_teacher(body, complex, warm_start=True))
     if teacher:
         policies["teacher"] = tpol
@@ -186,6 +192,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
             "bar_m": bar, "settle_s": settle,
             "reflex": reflex is not None,
             "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
+            "coordination_omega": None if coordination is None else policies["coordination"].omega,
             "policies": list(reports), **summaries,
             "trials": {"target": targets, **{k: {"final_error": r.final_error, "effort": r.effort,
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
@@ -203,9 +210,14 @@ def markdown(result: dict) -> str:
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    options = [k if v is True else f"{k} {v:g}" for k, v in (result.get("coordination_options") or {}).items() if v]
+    options = [k if v is True else f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+               for k, v in (recorded_options(result.get("coordination_options")) or {}).items()
+               if v and v != COORDINATION_DEFAULTS[k]]
+    if result.get("coordination_omega") is not None:
+        options.append(f"task law ω {result['coordination_omega']:g}/s")
+    coordination = "; ".join(options + ["teacher's torque computed"])
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
-            "coordination": f"coordination DNN{' (' + ', '.join(options) + ')' if options else ''} (teacher's torque computed)",
+            "coordination": f"coordination DNN ({coordination})",
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
     lines = [f"{result['complex']}: {result['n']} {which}, error "

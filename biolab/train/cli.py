@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from .config import COORDINATION_DEFAULTS, DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
+from .config import COORDINATION_DEFAULTS, COORDINATION_LOSSES, DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
 
 
 def _net(args) -> dict | None:
@@ -15,7 +15,8 @@ def _net(args) -> dict | None:
 
 
 def _coordination_options(args) -> dict | None:
-    options = {k: v for k, v in (("paced", args.paced or None), ("task_weight", args.task_weight)) if v is not None}
+    options = {k: v for k, v in (("paced", args.paced or None), ("task_weight", args.task_weight),
+                                 ("loss", args.loss)) if v is not None}
     return options or None
 
 
@@ -120,6 +121,9 @@ def add_commands(sub) -> None:
     t.add_argument("--task-weight", type=float, default=None, metavar="BETA",
                    help="weight of the effector's share of the torque residual in the coordination DNN's "
                         "objective (default %s)" % COORDINATION_DEFAULTS["task_weight"])
+    t.add_argument("--loss", choices=COORDINATION_LOSSES, default=None,
+                   help="what each step adds to the coordination DNN's loss: its objective relative to the "
+                        "tone's, or the log of that (default %s)" % COORDINATION_DEFAULTS["loss"])
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, …")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the runs in OUT")

@@ -45,6 +45,17 @@ LR_SCHEDULES = ("inverse_time", "cosine")
 
 #: Options of a motor coordination DNN (:func:`biolab.train.motor.coordination_options`) and their
 #: defaults: ``paced`` (outputs within one step of activation dynamics, :mod:`biolab.train.motor`)
-#: and ``task_weight``, the weight ``β`` of the effector's share of the residual in its objective
-#: (:meth:`biolab.train.MotorData.static_objective`).
-COORDINATION_DEFAULTS = {"paced": False, "task_weight": 0.0}
+#: ``task_weight``, the weight ``β`` of the effector's share of the residual in its objective
+#: (:meth:`biolab.train.MotorData.static_objective`), and ``loss``, what each sample contributes:
+#: its objective relative to the tone's, or the logarithm of that (one of :data:`COORDINATION_LOSSES`,
+#: :mod:`biolab.train.motor` says why).
+COORDINATION_DEFAULTS = {"paced": False, "task_weight": 0.0, "loss": "log"}
+COORDINATION_LOSSES = ("relative", "log")
+#: What runs recorded before a coordination option existed had: the relative loss.
+_RECORDED_BEFORE = {**COORDINATION_DEFAULTS, "loss": "relative"}
+
+
+def recorded_options(options: dict | None) -> dict | None:
+    """A run's recorded coordination options completed with what runs had before an option
+    existed (the loss was the relative objective before ``loss``); ``None`` stays ``None``."""
+    return None if options is None else {**_RECORDED_BEFORE, **options}

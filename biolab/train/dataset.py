@@ -82,6 +82,12 @@ class ChunkedData:
         """Which input rows can predict their labels (validation counts only those): all."""
         return np.ones(len(x), dtype=bool)
 
+    def validation_figure(self, mean: float) -> float:
+        """The validation figure from the mean over samples of the per-sample loss (the MSE's, or
+        the ``objective``'s): that mean; a dataset whose loss is a transform of its figure (a log)
+        maps it back."""
+        return mean
+
     def perturb(self, arrays: tuple[np.ndarray, ...], rng: np.random.Generator) -> tuple[np.ndarray, ...]:
         """A chunk's arrays (``read_chunk``'s) as the training stream feeds them: unchanged here;
         a dataset whose samples stay valid under some change of their inputs may draw one."""

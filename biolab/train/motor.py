@@ -1,4 +1,4 @@
-"""Training a complex's motor DNNs: the ``biolab.motor/4`` reader and :func:`fit_motor`.
+"""Training a complex's motor DNNs: the ``biolab.motor/5`` reader and :func:`fit_motor`.
 
 A row of the store is a trial; it gives one training sample per control step. The chunk grid,
 the seeded validation split (whole trials: validation reaches are never trained on) and the
@@ -37,6 +37,14 @@ DNN's input is the stored voluntary state without its last M values, the current
   Option ``task_weight`` ``β`` adds ``β ‖H s‖²``, the residual the effector feels
   (``Demand.task_factor``): the teacher leaves almost none there, a network trained on the
   kinetic metric alone leaves much (README, motor networks).
+  Option ``loss`` ``"log"`` (the default) trains on the logarithm of each sample's relative
+  objective. No step's minimiser changes, but each step's gradient is divided by its current
+  objective: halving a step's objective gains as much on a small demand as on a large one. On
+  the relative objective itself a step that needs little torque counts for little however far
+  the network is from that step's optimum (its validation steps' median residual was 34 times
+  the teacher's optimum while the mean was within 1.3), and its reaches ended farther off
+  (README, motor networks). The validation figure is then the geometric mean of the relative
+  objective.
 - ``part="coordination"`` with option ``paced``: the *paced* coordination DNN. Its inputs end with the
   current activations and its outputs lie within what activation dynamics reach from them in
   one time step (:func:`~biolab.nets.step_reach`, the output layer of a paced
@@ -50,6 +58,7 @@ DNN's input is the stored voluntary state without its last M values, the current
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 from pathlib import Path
 
@@ -57,7 +66,7 @@ import numpy as np
 
 from ..errors import BiolabError
 from ..nets.motor import REFLEX_HIDDEN, VOLUNTARY_HIDDEN
-from .config import COORDINATION_DEFAULTS
+from .config import COORDINATION_DEFAULTS, COORDINATION_LOSSES
 from .dataset import ChunkedData
 
 FORMAT = "biolab.motor/5"
@@ -86,7 +95,9 @@ def coordination_options(part: str, options: dict | None) -> dict | None:
     weight = float(options["task_weight"])
     if not weight >= 0:
         raise BiolabError(f"task_weight {options['task_weight']!r} must be >= 0 (0: the static optimisation's own objective)")
-    return {"paced": bool(options["paced"]), "task_weight": weight}
+    if options["loss"] not in COORDINATION_LOSSES:
+        raise BiolabError(f"loss {options['loss']!r} is not one of {', '.join(COORDINATION_LOSSES)}")
+    return {"paced": bool(options["paced"]), "task_weight": weight, "loss": options["loss"]}
 
 
 class MotorData(ChunkedData):
@@ -104,10 +115,11 @@ class MotorData(ChunkedData):
     options
         For the coordination DNN, :func:`coordination_options`: ``paced`` (module docstring:
         inputs that end with the current activations, the teacher's bounded activations as
-        labels) and ``task_weight``.
+        labels), ``task_weight`` and ``loss``.
     """
 
     units = "activation"
+    log_loss = False
 
     def __init__(self, path, part: str = "voluntary", base_model=None, options: dict | None = None):
         import zarr
@@ -136,7 +148,7 @@ class MotorData(ChunkedData):
         self.options = coordination_options(part, options)
         self.paced = bool(self.options and self.options["paced"])
         if part == "coordination":
-            self.task_weight = self.options["task_weight"]
+            self.task_weight, self.log_loss = self.options["task_weight"], self.options["loss"] == "log"
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
             self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if self.paced else 0)
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
@@ -258,11 +270,18 @@ class MotorData(ChunkedData):
 
     def _objective(self, activation, label, factor, limits, task):
         """The coordination DNN's ``objective``: :meth:`static_objective` relative to its value at
-        the tone ``a = a_rest`` (module docstring), so the tone scores 1. ``label`` is not used:
-        the network is not fitted to the teacher's activations."""
+        the tone ``a = a_rest`` (module docstring), so the tone scores 1; with option ``loss``
+        ``"log"`` the logarithm of that. ``label`` is not used: the network is not fitted to the
+        teacher's activations."""
         tone = activation.new_full(activation.shape, self.rest)
-        return (self.static_objective(activation, factor, limits, task)
-                / self.static_objective(tone, factor, limits, task).clamp_min(1e-12))
+        relative = (self.static_objective(activation, factor, limits, task)
+                    / self.static_objective(tone, factor, limits, task).clamp_min(1e-12))
+        return relative.clamp_min(1e-30).log() if self.log_loss else relative
+
+    def validation_figure(self, mean: float) -> float:
+        """The mean relative objective, or with ``loss`` ``"log"`` its geometric mean
+        ``exp(mean log)``: both score the tone 1 and order epochs as the loss does."""
+        return math.exp(mean) if self.log_loss else mean
 
     def __repr__(self) -> str:
         return (f"MotorData({str(self.path)!r}, {self.part}: {self.n:,} trials of {self.samples_per_row} "

@@ -40,7 +40,7 @@ from ..nets.fronts import make_front
 from ..nets.scaled import compress
 from . import distributed
 from .checkpoint import load_checkpoint, save_checkpoint
-from .config import DEFAULTS, LR_SCHEDULES
+from .config import DEFAULTS, LR_SCHEDULES, recorded_options
 from .dataset import ChunkedData, ChunkStream
 from .motor import open_training_data
 from .history import plot_curves, write_log
@@ -113,7 +113,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         units, 0: plain MSE as the paper). The validation MSE is then that of the compressed
         labels (``_validate``).
     coordination_options
-        Motor coordination DNN only: ``{"paced": bool, "task_weight": float}``
+        Motor coordination DNN only: ``{"paced": bool, "task_weight": float, "loss": str}``
         (:func:`biolab.train.motor.coordination_options`).
 
     Returns
@@ -201,8 +201,9 @@ def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
     if not resume:
         raise BiolabError(f"{out} already holds a training run (epoch {ckpt['epoch']}); pass --resume "
                           "(resume=True) to continue it, or choose another output folder")
-    old = ckpt["config"]
-    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k, _LEGACY.get(k))) != json.dumps(cfg.get(k))]
+    old = {**_LEGACY, **ckpt["config"]}
+    old["coordination_options"] = recorded_options(old["coordination_options"])
+    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k)) != json.dumps(cfg.get(k))]
     if diff:
         raise BiolabError(f"{out} holds a run with another configuration ({', '.join(diff)} differ); "
                           "choose another output folder to train this one")
@@ -279,7 +280,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
             sq += float(err.sum(dtype=torch.float64))
             count += err.numel()
     sq, count = ctx.all_sum([sq, count])
-    return sq / count if count and math.isfinite(sq) else float("nan")
+    return stream.data.validation_figure(sq / count) if count and math.isfinite(sq) else float("nan")
 
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
