@@ -564,7 +564,7 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
                  "-o", str(tmp_path / "ev1")]) == 0
     alone = json.loads((tmp_path / "ev1" / "motor_eval.json").read_text())
     assert alone["policies"] == ["coordination"] and alone["coordination_omega"] == 14.0 and res["coordination_omega"] == 20.0
-    assert "coordination DNN (task law ω 14/s)" in capsys.readouterr().out
+    assert "coordination DNN (task law ω 14/s; teacher's torque computed)" in capsys.readouterr().out
     assert main(["eval", "motor", coordination, coordination, "--n", "1"]) == 2
     assert "two coordination models" in capsys.readouterr().err
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2
