@@ -38,17 +38,17 @@ from .teacher import MinimumJerk, Teacher
 #: teacher ends 0.4 cm off; with a floor of 0.15-0.25 the muscles stay in the fast range of their
 #: dynamics, stiffer and damped by their force-velocity curve, and end 1.0-1.4 cm off (README).
 MOTOR_TONE = 0.25
-#: Bandwidth ω (rad/s), per complex, of the task law whose demand the coordination DNN meets
-#: (the teacher's :data:`~biolab.control.teacher.TASK_OMEGA` is 10). The network is trained on
-#: the teacher's demands but its activations trail the teacher's, and with the teacher's law the
-#: hand is still closing in at 1 s (left arm, log loss, 20 unseen targets: 7.0, 5.1 and 3.9 cm
-#: median at 0.6, 0.8 and 1.0 s); a stiffer law pulls harder on the lag. Measured at 1 s on the
-#: same targets: ω 10 / 14 / 20 / 25 / 30 / 40 → 3.9 / 2.4 / 1.2 / 1.4 / 1.4 / 1.0 cm median,
-#: 95th percentile 9.2 / 11.7 / 4.8 / 5.7 / 4.6 / 25.5 (at 40 some reaches oscillate); integral
-#: action instead (the reference shifted by the integrated error) made it worse at every gain.
-#: The right arm, the left's mirror, takes the same; the legs keep the teacher's, with which
-#: the foot's coordination DNN met its bar (README, motor networks).
-COORDINATION_OMEGA = {"left_arm": 20.0, "right_arm": 20.0, "left_leg": 10.0, "right_leg": 10.0}
+#: Bandwidth ω (rad/s) of the task law whose demand the coordination DNN meets (the teacher's
+#: :data:`~biolab.control.teacher.TASK_OMEGA` is 10). The network is trained on the teacher's
+#: demands but its activations trail the teacher's, and with the teacher's law the hand is still
+#: closing in at 1 s (left arm, log loss, 20 unseen targets: 7.0, 5.1 and 3.9 cm median at 0.6,
+#: 0.8 and 1.0 s); a stiffer law pulls harder on the lag. Measured at 1 s on the same targets:
+#: ω 10 / 14 / 20 / 25 / 30 / 40 → 3.9 / 2.4 / 1.2 / 1.4 / 1.4 / 1.0 cm median, 95th percentile
+#: 9.2 / 11.7 / 4.8 / 5.7 / 4.6 / 25.5 (at 40 some reaches oscillate); integral action instead
+#: (the reference shifted by the integrated error) made it worse at every gain. The foot gains
+#: as much (right leg, 20 targets: 1.0 cm median at 10, 0.3 cm at 20; 95th percentile 6.9 and
+#: 2.8). The right arm, the left's mirror, takes the same value unmeasured.
+COORDINATION_OMEGA = 20.0
 
 
 def motor_teacher(body, group: str, warm_start: bool = False) -> Teacher:
@@ -145,16 +145,14 @@ class CoordinationPolicy:
     teacher
         The teacher whose demand it meets (:func:`motor_teacher` of the complex).
     omega
-        The task law's bandwidth for that demand (rad/s); default the model's complex's
-        :data:`COORDINATION_OMEGA`, which says why it is stiffer than the teacher's own.
+        The task law's bandwidth for that demand (rad/s; :data:`COORDINATION_OMEGA`, which says
+        why it is stiffer than the teacher's own).
     """
 
-    def __init__(self, model, teacher: Teacher, omega: float | None = None):
+    def __init__(self, model, teacher: Teacher, omega: float = COORDINATION_OMEGA):
         import torch
 
         self.model, self.teacher, self._torch = model, teacher, torch
-        if omega is None:
-            omega = COORDINATION_OMEGA.get(model.meta.get("dataset_attrs", {}).get("complex"), teacher.omega)
         self.omega = check_range("CoordinationPolicy", "omega", omega, 0, None)
         self.last = None     # the last Demand
 

@@ -112,9 +112,8 @@ def add_commands(sub) -> None:
     p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")
     p.add_argument("--no-teacher", action="store_true", help="skip the teacher on the same targets")
     p.add_argument("--coordination-omega", type=float, metavar="W",
-                   help="bandwidth (rad/s) of the task law the coordination DNN meets (default per limb: %s; "
-                        "the teacher's is %g)" % (", ".join(f"{k} {v:g}" for k, v in COORDINATION_OMEGA.items()),
-                                                  TASK_OMEGA))
+                   help="bandwidth (rad/s) of the task law the coordination DNN meets (default %g; the "
+                        "teacher's is %g)" % (COORDINATION_OMEGA, TASK_OMEGA))
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: the first reach of each training chunk instead of unseen targets")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")

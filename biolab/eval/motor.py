@@ -92,9 +92,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         A loaded coordination model of the same complex (:mod:`biolab.train.motor`), run as a
         policy of its own (``"coordination"``).
     coordination_omega
-        The bandwidth of the task law whose demand the coordination DNN meets (rad/s; default the
-        complex's :data:`~biolab.control.policy.COORDINATION_OMEGA`; the teacher and its labels
-        keep the teacher's own, with which the data were made).
+        The bandwidth of the task law whose demand the coordination DNN meets (rad/s; default
+        :data:`~biolab.control.policy.COORDINATION_OMEGA`; the teacher and its labels keep the
+        teacher's own, with which the data were made).
 
     Returns
     -------
@@ -111,6 +111,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     from ..body import build_body
     from ..control import (CoordinationPolicy, DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy,
                            ReachReport, TeacherPolicy, draw_reach, motor_teacher)
+    from ..control.policy import COORDINATION_OMEGA
 
     if voluntary is None and coordination is None:
         raise BiolabError("no motor model given; give a voluntary or a coordination model")
@@ -150,7 +151,8 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     if voluntary is not None:
         policies["network"] = NetworkPolicy(voluntary, reflex)
     if coordination is not None:
-        policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex), coordination_omega)
+        omega = COORDINATION_OMEGA if coordination_omega is None else coordination_omega
+        policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex), omega)
     tpol = TeacherPolicy(motor_teacher(body, complex, warm_start=True))
     if teacher:
         policies["teacher"] = tpol
