@@ -47,7 +47,7 @@ MOTOR_TONE = 0.25
 #: 9.2 / 11.7 / 4.8 / 5.7 / 4.6 / 25.5 (at 40 some reaches oscillate); integral action instead
 #: (the reference shifted by the integrated error) made it worse at every gain. The foot gains
 #: as much (right leg, 20 targets: 1.0 cm median at 10, 0.3 cm at 20; 95th percentile 6.9 and
-#: 2.8). The right arm, the left's mirror, takes the same value unmeasured.
+#: 2.8). The right arm and the left leg, mirrors of the limbs measured, take it unmeasured.
 COORDINATION_OMEGA = 20.0
 
 
