@@ -423,3 +423,34 @@ def test_cli_errors_are_one_line(capsys):
     assert "both --left and --right" in capsys.readouterr().err
     assert main(["run", "cannon", "--video", "a,b", "-o", "/tmp/never"]) == 2
     assert "--video" in capsys.readouterr().err
+
+
+def test_a_neck_coordination_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny_models, monkeypatch):
+    """``neck=``: the head controller of every shot runs the network (its commands carry the
+    network's activations), the run's configuration says so, and a model that is not a neck
+    coordination DNN is refused when the loop is built."""
+    from biolab.cannon import CannonLoop
+    from biolab.control import HeadController
+    from biolab.data.motor import MotorSynthConfig, synthesize_motor
+    from biolab.train import fit, load_model
+
+    data = synthesize_motor(tmp_path / "neck", 2, MotorSynthConfig(complex="neck", chunk=1, duration=0.1, settle=0.12),
+                            progress=False, body=body)
+    neck = load_model(fit(data, tmp_path / "run", eye="coordination", epochs=1, net={"hidden": [8]},
+                          val_fraction=0.5, progress=False))
+    loop = CannonLoop(None, None, seed=0, body=body, neck=neck)
+    assert loop.config["neck"] == "coordination DNN" and CannonLoop(None, None, body=body).config["neck"] == "teacher"
+    made = []
+
+    class Recording(HeadController):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            made.append(self)
+
+    monkeypatch.setattr("biolab.control.HeadController", Recording)
+    result = loop.shoot(0)
+    head = made[-1]
+    assert head.policy is not None and head.policy.model is neck and head.every == loop.head_every
+    assert head.last is not None and head.last.desired is not None and result.frames
+    with pytest.raises(BiolabError, match="must be a neck coordination DNN"):
+        CannonLoop(None, None, body=body, neck=load_model(tiny_models[0]))

@@ -365,9 +365,77 @@ def test_ray_two_workers_equal_one_process(dataset, tmp_path):
     assert zarr.open_group(str(out)).attrs["n"] == 3
 
 
-def test_neck_refused_with_reason(capsys, tmp_path):
-    assert main(["synth", "motor", "--complex", "neck", "--n", "1", "-o", str(tmp_path / "x")]) == 2
-    assert "position targets" in capsys.readouterr().err
+NECK = MotorSynthConfig(complex="neck", seed=4, chunk=2, duration=0.1, settle=0.16, push_share=0.5)
+
+
+@pytest.fixture(scope="module")
+def neck_dataset(body, tmp_path_factory):
+    path = tmp_path_factory.mktemp("neck") / "data"
+    synthesize_motor(path, 3, NECK, progress=False, body=body)
+    return path
+
+
+def test_an_unknown_complex_is_refused_with_the_choices(capsys, tmp_path):
+    assert main(["synth", "motor", "--complex", "tail", "--n", "1", "-o", str(tmp_path / "x")]) == 2
+    assert "left_arm, right_arm, left_leg, right_leg, neck" in capsys.readouterr().err
+
+
+def test_neck_data_are_head_turns_a_session_per_chunk(body, neck_dataset, tmp_path):
+    """Neck trials: head turns to gaze directions in the neck's range, one session per chunk (its
+    first turn from the upright head, each next from where the last ended), the orientation
+    features against MuJoCo's kinematics of the recorded joint angles, the recorded problem the
+    one the labels solve, and resume equal to one run."""
+    from biolab.control import look_rotation
+    from biolab.control.head import FORWARD_LOCAL, HEAD_FLOOR, UP_LOCAL, gaze_angles, upright_forward
+    from biolab.control.teacher import rotation_error
+
+    a, attrs = _arrays(neck_dataset), dict(zarr.open_group(str(neck_dataset)).attrs)
+    f = attrs["features"]
+    assert (f["muscles"], f["dofs"], f["voluntary"], f["steps"]) == (72, 21, 9 + 42 + 72, 80)
+    assert attrs["teacher_tone"] == HEAD_FLOOR and attrs["noise"] == 0.005 and "session" in attrs["trial_definition"]
+    assert a["factor"].shape == (3, 40, 21, 73) and a["task"].shape == (3, 40, 3, 21)
+    for target in a["target"]:
+        yaw, pitch = gaze_angles(body, target)
+        assert abs(yaw) <= 40 and abs(pitch) <= 20 and abs(np.linalg.norm(target) - 1) < 1e-6
+    # Trials 0 and 2 open a chunk (chunk 2) from the upright head; trial 1 goes on from trial 0.
+    up = upright_forward(body)
+    np.testing.assert_allclose(a["start"][[0, 2]], [up, up], atol=1e-6)
+    assert np.degrees(np.arccos(a["start"][1] @ up)) > 1.0
+    m = body.model
+    neck = body.group("neck")
+    site, qadr = neck.end_effector_site, m.jnt_qposadr[neck.joints]
+    d = mujoco.MjData(m)
+    d.qpos[:] = body.seated_qpos
+    jr = np.zeros((3, m.nv))
+    for i, k in ((1, 0), (2, 0), (0, 79), (1, 60)):
+        v = a["voluntary"][i, k].astype(np.float64)
+        d.qpos[qadr], d.qvel[:] = v[9:30], 0.0
+        d.qvel[m.jnt_dofadr[neck.joints]] = v[30:51]
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        head = d.site_xmat[site].reshape(3, 3)
+        mujoco.mj_jacSite(m, d, None, jr, site)
+        if k == 0:                           # a turn starts from where the head is: no error
+            np.testing.assert_allclose(v[:3], 0, atol=1e-6)
+            np.testing.assert_allclose(head @ FORWARD_LOCAL, a["start"][i], atol=1e-5)
+        else:                                # the hold (after 0.1 s): the plan is the upright gaze, at rest
+            goal = look_rotation(a["target"][i], forward_local=FORWARD_LOCAL, up_local=UP_LOCAL)
+            np.testing.assert_allclose(v[:3], rotation_error(head, goal), atol=2e-5)
+            np.testing.assert_allclose(v[3:6], -jr @ d.qvel, atol=2e-5)
+            np.testing.assert_allclose(v[6:9], 0, atol=1e-9)
+            assert np.linalg.norm(v[:3]) > 1e-3      # a 0.1 s turn has not arrived
+    w, rest = attrs["teacher_effort_weight"], attrs["teacher_tone"]
+    labels = a["desired"][:, ::2].astype(np.float64)
+    g = _objective_gradient(a["factor"], a["limits"], labels, w, rest)
+    g = np.where(((labels <= 1e-6) & (g > 0)) | ((labels >= 1 - 1e-6) & (g < 0)), 0.0, g)
+    scale = np.linalg.norm(_objective_gradient(a["factor"], a["limits"], np.full_like(labels, rest), w, rest), axis=-1)
+    assert np.median(np.linalg.norm(g, axis=-1) / scale) < 1e-5
+    part = tmp_path / "part"
+    synthesize_motor(part, 2, NECK, progress=False, body=body)
+    synthesize_motor(part, 3, NECK, progress=False, body=body)
+    b = _arrays(part)
+    for k in LAYOUT.arrays:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
 
 
 def test_controller_with_teacher_retraces_teacher(body):
@@ -421,8 +489,8 @@ def test_warm_started_teacher_meets_the_cold_teachers_optimum(body):
     ctl = MotorController(m, features, DesiredPolicy(cold), 0.1)
     ctl.reset(d, target)
     mujoco.mj_step1(m, d)
-    want = cold.command(d, *ctl.path.at(0.0), desired=True).desired
-    np.testing.assert_allclose(DesiredPolicy(cold)(ctl, d, ctl.path.at(0.0)), want - d.act[features.actadr], atol=1e-12)
+    want = cold.command(d, *ctl.plan(0.0), desired=True).desired
+    np.testing.assert_allclose(DesiredPolicy(cold)(ctl, d, ctl.plan(0.0)), want - d.act[features.actadr], atol=1e-12)
 
 
 def test_training_loss_drops_and_reflex_learns_residual(dataset, tmp_path):
@@ -587,3 +655,100 @@ def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
     monkeypatch.setattr(evaluate, "start_random_reach", flaky)
     target = draw_reach(body, "left_arm", np.random.default_rng(5), None)
     assert len(calls) == 2 and target.shape == (3,)
+
+
+def test_solution_for_the_teachers_activations_is_the_teachers_own(body):
+    """``Demand.solution_for`` completes any activations with the best constraint and limit forces:
+    for the teacher's own activations it gives back the teacher's residual (the arm, with
+    myo_sim's equality constraints, and the neck, with none)."""
+    from biolab.control import HeadController, gaze_direction
+
+    m, d = body.model, body.data
+    target = start_random_reach(body, "left_arm", np.random.default_rng(2))
+    teacher = motor_teacher(body, "left_arm")
+    path = MinimumJerk(d.site_xpos[body.group("left_arm").end_effector_site].copy(), target, 0.3)
+    for k in range(30):
+        teacher.step(d, *path.at(k * m.opt.timestep))
+    mujoco.mj_step1(m, d)
+    cmd = teacher.command(d, *path.at(0.06))
+    assert cmd.demand.constraints.shape[0] > 0
+    got = cmd.demand.solution_for(cmd.solution.activation)
+    np.testing.assert_allclose(got.residual, cmd.solution.residual, atol=1e-6 * np.linalg.norm(cmd.solution.torque))
+    body.reset()
+    head = HeadController(body)
+    for _ in range(40):
+        cmd = head.step(d, gaze_direction(body, 25.0, 10.0))
+    assert cmd.demand.constraints.shape[0] == 0 and cmd.solution.relative_residual < 0.5
+    np.testing.assert_allclose(cmd.demand.solution_for(cmd.solution.activation).residual, cmd.solution.residual,
+                               atol=1e-9)
+
+
+def test_a_neck_coordination_dnn_turns_the_head_and_is_evaluated_beside_the_teacher(body, neck_dataset, tmp_path,
+                                                                                   capsys):
+    import json
+
+    import torch
+
+    from biolab.control import HeadController, gaze_direction
+
+    run = tmp_path / "run"
+    fit_motor(neck_dataset, run, voluntary=False, coordination=True, epochs=1, val_fraction=0.34,
+              net={"hidden": [16]}, progress=False)
+    model = load_model(run / "coordination" / "model.pt")
+    m, d = body.model, body.data
+    body.reset()
+    head = HeadController(body, coordination=model, coordination_omega=15.0)
+    assert head.policy.omega == 15.0 and head.policy.teacher is head.teacher
+    gaze = gaze_direction(body, -20.0, 5.0)
+    for _ in range(5):
+        mujoco.mj_step1(m, d)
+        act = d.act[head.features.actadr].copy()
+        cmd = head.control(d, gaze)
+        dem = head.teacher.demand(d, *head.reference(d.time - head.start_time), omega=15.0)
+        with torch.no_grad():
+            x = torch.from_numpy(head.features.coordination(d, dem.torque).astype(np.float32))[None]
+            wanted = model(x)[0].double().numpy()
+        # The network's activations, reached as fast as activation dynamics allow, and its residual.
+        np.testing.assert_allclose(cmd.demand.torque, dem.torque, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(cmd.desired, wanted, atol=1e-6)
+        np.testing.assert_allclose(cmd.solution.activation, np.clip(wanted, np.maximum(dem.lower, 0), dem.upper),
+                                   atol=1e-6)
+        np.testing.assert_allclose(cmd.solution.residual, dem.effect.T @ cmd.solution.activation - dem.torque,
+                                   atol=1e-9)
+        assert np.any(cmd.solution.activation != act)
+        mujoco.mj_step2(m, d)
+    with pytest.raises(BiolabError, match="must be a neck coordination DNN, not a left_arm coordination"):
+        HeadController(body, coordination=load_model(_arm_coordination(body, tmp_path)))
+    assert main(["eval", "motor", str(run), "--n", "2", "--hold", "0.2", "--coordination-omega", "12",
+                 "-o", str(tmp_path / "ev")]) == 0
+    out = capsys.readouterr().out
+    assert "neck: 2 unseen gaze directions (seed 0)" in out and "| within 2° |" in out
+    res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
+    assert res["policies"] == ["coordination", "teacher"] and res["coordination_omega"] == 12.0
+    # Both on the same gaze directions, those of `biolab body head-turn --seed 0` (the teacher's).
+    from biolab.control import head_turn_trials
+
+    teacher = head_turn_trials(body, n=2, seed=0, hold_s=0.2)
+    np.testing.assert_allclose(res["trials"]["teacher"]["error_turn_deg"], teacher.error_turn, atol=1e-9)
+    assert res["trials"]["yaw_deg"] == teacher.yaw
+    assert main(["eval", "motor", str(run), "--complex", "left_arm", "--n", "1"]) == 2
+    assert "turn the head" in capsys.readouterr().err
+    # DAgger on the neck: the redone last chunk is driven by the network, at the neck's task law.
+    import shutil
+
+    dagger = tmp_path / "dagger"
+    shutil.copytree(neck_dataset, dagger)
+    executor = str(run / "coordination" / "model.pt")
+    synthesize_motor(dagger, 4, MotorSynthConfig(**{**NECK.to_dict(), "executor": executor}), progress=False, body=body)
+    a, b = _arrays(neck_dataset), _arrays(dagger)
+    assert b["executor"].tolist() == [-1, -1, 0, 0]
+    assert zarr.open_group(str(dagger)).attrs["executors"][0]["task_omega"] == 40.0
+    np.testing.assert_array_equal(a["target"][2], b["target"][2])            # the same turn, another path
+    assert np.abs(a["voluntary"][2, -1, 9:30] - b["voluntary"][2, -1, 9:30]).max() > 1e-4
+    np.testing.assert_array_equal(a["voluntary"][:2], b["voluntary"][:2])
+
+
+def _arm_coordination(body, tmp_path):
+    data = synthesize_motor(tmp_path / "arm_data", 2, CFG, progress=False, body=body)
+    return fit(data, tmp_path / "arm", eye="coordination", epochs=1, net={"hidden": [8]}, val_fraction=0.5,
+               progress=False)

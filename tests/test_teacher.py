@@ -385,7 +385,7 @@ def test_demand_is_the_problem_the_teacher_solves(arm, data, body):
     for k in range(200):
         controller.step(d)
         if k % 20 == 0:
-            _check_demand(motor_teacher(body, "right_leg"), d, controller.path.at(d.time - controller.start_time)[0], checked)
+            _check_demand(motor_teacher(body, "right_leg"), d, controller.plan(d.time - controller.start_time)[0], checked)
     assert checked["no limits"] >= 2 and checked["limits"] >= 2, checked
 
 

@@ -9,12 +9,15 @@ DEFAULT_VIDEO = (0,)
 
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
-               int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True):
+               int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
+               neck=None):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
-    ablation of README "The cannon"). Returns the :class:`~biolab.cannon.run.CannonReport`.
+    ablation of README "The cannon"). ``neck``: a neck coordination DNN's model file for the head
+    controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``). Returns the
+    :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
     from ..train import load_model
@@ -28,9 +31,11 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
         left, right = default_models(scale, progress=progress)
     models = [load_model(left), load_model(right)]
     check_models(*models)
+    neck_model = None if neck is None else load_model(neck)
     loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8, familiar_size=familiar_size,
-                      vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"])
-    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=(left, right))
+                      vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model)
+    files = (left, right) if neck is None else (left, right, neck)
+    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files)
 
 
 def cmd_run_cannon(args) -> None:
@@ -45,7 +50,7 @@ def cmd_run_cannon(args) -> None:
     try:
         report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
-                            scale=args.scale, familiar_size=not args.no_size_cue)
+                            scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck)
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -76,4 +81,6 @@ def add_commands(sub) -> None:
     p.add_argument("--float32", action="store_true", help="float32 networks instead of the int8 fast path")
     p.add_argument("--no-size-cue", action="store_true",
                    help="no familiar-size cue: vergence is the tracker's only depth cue (the ablation)")
+    p.add_argument("--neck", metavar="MODEL", help="a neck coordination DNN (coordination/model.pt of `biolab train "
+                                                  "motor` on neck data) in place of the neck's static optimisation")
     p.set_defaults(func=cmd_run_cannon)

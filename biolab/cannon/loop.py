@@ -205,6 +205,10 @@ class CannonLoop:
         networks' eyes only (perfect eyes have exact lines of sight).
     passive:
         Move no limb (the baseline; module docstring).
+    neck:
+        A loaded neck coordination DNN (``biolab train motor`` on ``--complex neck`` data) that
+        chooses the neck's activations for the head controller's demand in place of its static
+        optimisation (:class:`~biolab.control.HeadController`'s ``coordination``); None: the teacher's.
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -213,7 +217,7 @@ class CannonLoop:
                  spp: int = DEFAULTS["spp"], int8: bool = DEFAULTS["int8"],
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
-                 familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, body=None):
+                 familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import Teacher
@@ -230,6 +234,12 @@ class CannonLoop:
         self.motor_steps = check_range("cannon", "motor_steps", motor_steps, 1, 50, integer=True)
         self.head_every = check_range("cannon", "head_every", head_every, 0, 50, integer=True)
         self.passive = bool(passive)
+        if neck is not None:
+            from ..control import MotorFeatures
+            from ..control.head import check_neck_model
+
+            check_neck_model(neck, MotorFeatures.of(body, "neck"))     # refused before the loop is built
+        self.neck_model = neck
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
         self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
@@ -270,7 +280,8 @@ class CannonLoop:
                 "eyes": type(self.foveation).__name__,
                 "flight_time_s": list(self.flight_time_s), "after_s": self.after_s,
                 "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive,
-                "familiar_size": self.size is not None}
+                "familiar_size": self.size is not None,
+                "neck": "teacher" if self.neck_model is None else "coordination DNN"}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -322,7 +333,7 @@ class CannonLoop:
         if self.head_every:
             from ..control import HeadController
 
-            f.head = HeadController(body, every=self.head_every)
+            f.head = HeadController(body, every=self.head_every, coordination=self.neck_model)
         horizon = shot.flight_time + self.after_s
         wall = _time.perf_counter()
         # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's

@@ -15,6 +15,12 @@ pelvis and thorax are welded to the world, so it is also the trunk's frame), SI 
 The voluntary DNN's input is this state without ``act`` (``MotorFeatures.voluntary_inputs``
 values); the training data keeps ``act`` because the label needs it.
 
+The neck's effector is the head's frame (``head_eyes``), its target an orientation
+(:class:`~biolab.control.HeadController`): there ``e`` is the rotation vector from the head's
+frame to the planned one (rad, world frame), ``ė`` the planned angular velocity minus the head's
+(rad/s) and ``a_ref`` the planned angular acceleration (rad/s²), the same 9 values in the same
+places, so every network, dataset and trainer treats the five complexes alike.
+
 The plan is the teacher's: a minimum-jerk path (:class:`~biolab.control.MinimumJerk`) from the
 effector's position when the reach starts to the target. It is the only non-learned part of the
 controller; the DNNs replace the teacher's inverse dynamics and static optimisation.
@@ -59,6 +65,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from ..errors import BiolabError
+from .teacher import rotation_error
+
 
 class MotorFeatures:
     """The input vectors of one complex's voluntary and reflex DNNs (module docstring).
@@ -71,10 +80,14 @@ class MotorFeatures:
         The complex's muscle actuator ids and its (hinge or slide) joint ids.
     site
         Its end-effector site id.
+    task
+        ``"position"`` (a hand or foot) or ``"orientation"`` (the head's frame; module docstring).
     """
 
-    def __init__(self, model: mujoco.MjModel, actuators, joints, site: int):
-        self.model = model
+    def __init__(self, model: mujoco.MjModel, actuators, joints, site: int, task: str = "position"):
+        if task not in ("position", "orientation"):
+            raise BiolabError(f"task {task!r} must be 'position' or 'orientation'")
+        self.model, self.task = model, task
         self.actuators = np.asarray(actuators, dtype=int)
         self.joints = np.asarray(joints, dtype=int)
         self.site = int(site)
@@ -88,9 +101,10 @@ class MotorFeatures:
 
     @classmethod
     def of(cls, body, group: str) -> "MotorFeatures":
-        """The features of a :class:`~biolab.body.Body`'s group (``left_arm``, …)."""
+        """The features of a :class:`~biolab.body.Body`'s group (``left_arm``, …, ``neck``: orientation)."""
         g = body.group(group)
-        return cls(body.model, g.actuators, g.joints, g.end_effector_site)
+        return cls(body.model, g.actuators, g.joints, g.end_effector_site,
+                   "orientation" if group == "neck" else "position")
 
     @property
     def muscles(self) -> int:
@@ -118,15 +132,21 @@ class MotorFeatures:
         return data.act[self.actadr].copy()
 
     def effector(self, data: mujoco.MjData) -> tuple[np.ndarray, np.ndarray]:
-        """Effector position (m) and velocity (m/s), after ``mj_step1`` or ``mj_forward``."""
+        """Effector position (m) and velocity (m/s), after ``mj_step1`` or ``mj_forward``; for an
+        orientation task its frame (3×3, world) and angular velocity (rad/s)."""
+        if self.task == "orientation":
+            mujoco.mj_jacSite(self.model, data, None, self._jac, self.site)
+            return data.site_xmat[self.site].reshape(3, 3).copy(), self._jac @ data.qvel
         mujoco.mj_jacSite(self.model, data, self._jac, None, self.site)
         return data.site_xpos[self.site].copy(), self._jac @ data.qvel
 
     def voluntary(self, data: mujoco.MjData, reference) -> np.ndarray:
-        """The voluntary state for the plan's ``(x_ref, v_ref, a_ref)`` now (module docstring)."""
+        """The voluntary state for the plan's ``(x_ref, v_ref, a_ref)`` now (module docstring;
+        for an orientation task ``x_ref`` is a 3×3 world rotation)."""
         x_ref, v_ref, a_ref = reference
         x, v = self.effector(data)
-        return np.concatenate([x_ref - x, v_ref - v, a_ref, data.qpos[self.qadr], data.qvel[self.dofs],
+        e = rotation_error(x, np.asarray(x_ref)) if self.task == "orientation" else x_ref - x
+        return np.concatenate([e, v_ref - v, a_ref, data.qpos[self.qadr], data.qvel[self.dofs],
                                data.act[self.actadr]])
 
     def coordination(self, data: mujoco.MjData, torque: np.ndarray, paced: bool = False) -> np.ndarray:

@@ -18,6 +18,10 @@ neck muscles, with choices that make the law ask only for what the neck can deli
 3. **Warm-started static optimisation** (:mod:`biolab.control.static_opt`): the same optimum as
    BVLS from scratch, at a fraction of the cost.
 
+A trained neck coordination DNN (``coordination``, :class:`~biolab.control.CoordinationPolicy`)
+can take the place of the static optimisation: the controller still plans the turn and computes
+the demand (task law, projection, inverse dynamics), the network chooses the activations.
+
 The eyes are separate position servos (:meth:`biolab.body.Body.set_gaze`); only neck muscles
 are driven here.
 """
@@ -28,8 +32,10 @@ import mujoco
 import numpy as np
 
 from ..errors import BiolabError, check_range
+from .features import MotorFeatures
 from .muscles import ctrl_for_activation
-from .teacher import Command, MinimumJerk, Teacher, _skew_error, look_rotation
+from .policy import NECK_COORDINATION_OMEGA, CoordinationPolicy
+from .teacher import Command, MinimumJerk, Teacher, look_rotation, rotation_error
 
 #: Defaults in one place: task bandwidth ω (rad/s), posture gains (1/s², 1/s), the co-contraction
 #: floor (none), the head's frame in the ``head_eyes`` site (+z forward, +y up), the range of gaze
@@ -119,7 +125,7 @@ def neck_posture(body, rotation: np.ndarray, scratch: mujoco.MjData | None = Non
     for _ in range(IK_ITERATIONS):
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
-        err = _skew_error(d.site_xmat[site].reshape(3, 3), np.asarray(rotation, dtype=float))
+        err = rotation_error(d.site_xmat[site].reshape(3, 3), np.asarray(rotation, dtype=float))
         mujoco.mj_jacSite(m, d, None, jr, site)
         J = jr[:, dofs]
         JR = J * R
@@ -159,6 +165,15 @@ class HeadController:
         keep driving the muscles towards the last solution's activations
         (:func:`~biolab.control.ctrl_for_activation`, microseconds), which is what makes the
         controller cheap enough for a 2 ms loop (README: cost per step and accuracy for 1 and 5).
+    coordination
+        A trained neck coordination DNN (:func:`biolab.train.load_model` of
+        ``coordination/model.pt``, ``biolab train motor`` on neck data): it chooses the
+        activations for the teacher's computed torque in place of the static optimisation
+        (:class:`~biolab.control.CoordinationPolicy`); ``None``: the teacher's optimisation.
+    coordination_omega
+        The task law's bandwidth (rad/s) of the demand the network meets; default
+        :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA` (which says why it is stiffer
+        than the teacher's ``omega``).
 
     Examples
     --------
@@ -169,7 +184,8 @@ class HeadController:
 
     def __init__(self, body, omega: float = HEAD_OMEGA, floor: float = HEAD_FLOOR,
                  posture_kp: float = HEAD_POSTURE_KP, posture_kd: float = HEAD_POSTURE_KD,
-                 turn: float = TURN_S, replan: float = REPLAN_DEG, every: int = HEAD_EVERY):
+                 turn: float = TURN_S, replan: float = REPLAN_DEG, every: int = HEAD_EVERY,
+                 coordination=None, coordination_omega: float | None = None):
         owner = "HeadController"
         self.body = body
         neck = body.group("neck")
@@ -191,18 +207,25 @@ class HeadController:
         self.last, self._count = None, 0
         self._scratch = mujoco.MjData(body.model)
         self._asked = None          # the last gaze direction asked for, before its range check
+        self.features = MotorFeatures.of(body, "neck")
+        self.policy = None
+        if coordination is not None:
+            omega_dnn = NECK_COORDINATION_OMEGA if coordination_omega is None else coordination_omega
+            self.policy = CoordinationPolicy(check_neck_model(coordination, self.features), self.teacher, omega_dnn)
 
-    def aim(self, data: mujoco.MjData, gaze_direction=None) -> None:
-        """Set the gaze direction (world, within the neck's range; None: upright, straight ahead)."""
-        if self.gaze is not None and (self._asked is None if gaze_direction is None
-                                      else self._asked is not None and np.array_equal(gaze_direction, self._asked)):
+    def aim(self, data: mujoco.MjData, gaze_direction=None, restart: bool = False) -> None:
+        """Set the gaze direction (world, within the neck's range; None: upright, straight ahead);
+        ``restart``: start a new turn from the head's current orientation however small the change."""
+        if not restart and self.gaze is not None and (
+                self._asked is None if gaze_direction is None
+                else self._asked is not None and np.array_equal(gaze_direction, self._asked)):
             return      # asked again, every 2 ms step between two vision frames: nothing to do
         g = self.forward if gaze_direction is None else check_gaze(self.body, gaze_direction, self.forward)
         self._asked = None if gaze_direction is None else np.array(gaze_direction, dtype=float)
-        if self.gaze is not None and np.array_equal(g, self.gaze):
+        if not restart and self.gaze is not None and np.array_equal(g, self.gaze):
             return
         goal = look_rotation(g, forward_local=FORWARD_LOCAL, up_local=UP_LOCAL)
-        if self.goal is None or _angle(goal, self.goal) > self.replan:
+        if restart or self.goal is None or _angle(goal, self.goal) > self.replan:
             self.start = data.site_xmat[self.site].reshape(3, 3).copy()
             self.start_time = data.time
         self.gaze, self.goal = g, goal
@@ -236,16 +259,32 @@ class HeadController:
         Command
             The teacher's last command (controls, static optimisation with its torque residual);
             on the steps between two solves (``every``), that command with this step's controls.
+            With a coordination DNN, its activations' command: the demand's
+            :meth:`~biolab.control.Demand.solution_for` them, whose residual is the network's.
         """
         self.aim(data, gaze_direction)
         if self.last is None or self._count % self.every == 0:
-            self.last = self.teacher.command(data, *self.reference(data.time - self.start_time))
+            reference = self.reference(data.time - self.start_time)
+            if self.policy is None:
+                self.last = self.teacher.command(data, *reference)
+            else:
+                self.last = self._network_command(data, reference)
             data.ctrl[self.actuators] = self.last.ctrl
         else:
             data.ctrl[self.actuators] = ctrl_for_activation(self.body.model, data, self.actuators,
                                                             self.last.solution.activation)
         self._count += 1
         return self.last
+
+    def _network_command(self, data: mujoco.MjData, reference) -> Command:
+        """The coordination DNN's activations, reached as fast as activation dynamics allow
+        (:class:`~biolab.control.MotorController`'s rule), as a :class:`Command`."""
+        act = data.act[self.features.actadr]
+        delta = self.policy(self, data, reference)
+        dem = self.policy.last
+        target = np.clip(act + delta, np.maximum(dem.lower, 0.0), np.minimum(np.maximum(dem.upper, dem.lower), 1.0))
+        ctrl = ctrl_for_activation(self.body.model, data, self.actuators, target)
+        return Command(ctrl, dem.solution_for(target, self.teacher.effort_weight), dem.qacc, dem.error, act + delta, dem)
 
     def step(self, data: mujoco.MjData, gaze_direction=None) -> Command:
         """One MuJoCo step (``mj_step1`` → :meth:`control` → ``mj_step2``) under the controller."""
@@ -260,6 +299,21 @@ class HeadController:
         forward = data.site_xmat[self.site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
         gaze = self.forward if self.gaze is None else self.gaze
         return float(np.degrees(np.arccos(np.clip(forward @ gaze, -1, 1))))
+
+
+def check_neck_model(model, features: MotorFeatures):
+    """``model`` if it is a neck coordination DNN for this body (one line otherwise)."""
+    meta = getattr(model, "meta", {}) or {}
+    part, trained = meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
+    hint = "give the coordination/model.pt of `biolab train motor` on `biolab synth motor --complex neck` data"
+    if part != "coordination" or trained != "neck":
+        raise BiolabError(f"the head's network must be a neck coordination DNN, not a {trained or '?'} "
+                          f"{part or 'model'}; {hint}")
+    inputs = features.coordination_inputs(model.pace is not None)
+    if model.in_mean.shape[0] != inputs:
+        raise BiolabError(f"the neck coordination DNN takes {model.in_mean.shape[0]} inputs, this body's neck "
+                          f"{inputs} (another neck resolution?); {hint}")
+    return model
 
 
 def head_roll(body, data: mujoco.MjData) -> float:

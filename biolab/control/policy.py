@@ -49,6 +49,13 @@ MOTOR_TONE = 0.25
 #: as much (right leg, 20 targets: 1.0 cm median at 10, 0.3 cm at 20; 95th percentile 6.9 and
 #: 2.8). The right arm and the left leg, mirrors of the limbs measured, take it unmeasured.
 COORDINATION_OMEGA = 20.0
+#: The same for the neck's coordination DNN (:class:`~biolab.control.HeadController`'s
+#: ``coordination_omega``; its teacher's :data:`~biolab.control.head.HEAD_OMEGA` is 10). The head
+#: lags as the hand does, more: on the first 20 gaze directions of ``head_turn_trials(seed=0)``
+#: (1,024 trials, log loss), error 0.5 s after the start at ω 10 / 15 / 20 / 25 / 30 / 35 / 40 / 50:
+#: median 2.81 / 1.58 / 0.94 / 0.82 / 0.39 / 0.56 / 0.38 / 0.20°, within 2° 40 / 60 / 70 / 85 / 80
+#: / 90 / 90 / 90% (the teacher 0.08°, 85%); the 95th percentile stays 3-4° from 25 on.
+NECK_COORDINATION_OMEGA = 40.0
 
 
 def motor_teacher(body, group: str, warm_start: bool = False) -> Teacher:
@@ -185,13 +192,18 @@ class MotorController:
 
     def __init__(self, model: mujoco.MjModel, features: MotorFeatures, policy, duration: float = REACH_DURATION_S):
         self.model, self.features, self.policy, self.duration = model, features, policy, float(duration)
-        self.path, self.start_time, self.held = None, 0.0, None
+        self.plan, self.start_time, self.held = None, 0.0, None
 
     def reset(self, data: mujoco.MjData, target) -> None:
         """Plan a reach from the effector's current position to ``target`` (m, world frame)."""
         mujoco.mj_forward(self.model, data)
-        self.path = MinimumJerk(data.site_xpos[self.features.site].copy(), target, self.duration)
-        self.start_time, self.held = data.time, None
+        self.follow(data, MinimumJerk(data.site_xpos[self.features.site].copy(), target, self.duration).at)
+
+    def follow(self, data: mujoco.MjData, plan) -> None:
+        """Follow ``plan(t) → (x_ref, v_ref, a_ref)`` from now on, ``t`` the seconds since now:
+        a reach's :class:`~biolab.control.MinimumJerk` path, or a head turn
+        (:meth:`~biolab.control.HeadController.reference`, orientations)."""
+        self.plan, self.start_time, self.held = plan, data.time, None
         self.policy.reset()
 
     def step(self, data: mujoco.MjData) -> np.ndarray:
@@ -201,7 +213,7 @@ class MotorController:
         t = data.time - self.start_time
         if self.held is None and t >= self.duration - 1e-9:
             self.held = f.lengths(data)
-        delta = self.policy(self, data, self.path.at(t))
+        delta = self.policy(self, data, self.plan(t))
         lower, upper = activation_bounds(m, data, f.actuators)
         target = np.clip(data.act[f.actadr] + delta, np.maximum(lower, 0.0), np.minimum(np.maximum(upper, lower), 1.0))
         data.ctrl[f.actuators] = ctrl_for_activation(m, data, f.actuators, target)

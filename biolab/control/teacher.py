@@ -142,6 +142,17 @@ class Demand:
         B[:, :self.limits.shape[0]] = T @ self.limits.T
         return T @ self.effect.T, T @ self.torque, B
 
+    def solution_for(self, activation: np.ndarray, effort_weight: float = EFFORT_WEIGHT) -> Solution:
+        """How well ``activation`` meets this demand: the :class:`Solution` with the free constraint
+        forces and the one-sided limit forces that best complete it, in the static optimisation's
+        metric (the optimisation with its activations fixed). For activations a network chose, its
+        ``relative_residual`` compares with the teacher's own."""
+        a = np.asarray(activation, dtype=float)
+        if not self.constraints.shape[0] and not self.limits.shape[0]:     # nothing to complete it: no solve
+            return Solution(a, np.zeros(0), self.torque, self.effect.T @ a - self.torque)
+        return solve_activations(self.effect, self.torque, a, a, self.constraints, effort_weight,
+                                 J_limit=self.limits, residual_weight=self.weight)
+
     @cached_property
     def _free(self) -> np.ndarray:
         """``N``: an orthonormal basis of what ``L⁻¹ Rᵀ`` does not span (:meth:`residual_factor`)."""
@@ -253,7 +264,7 @@ def _dofs_of(model: mujoco.MjModel, joints) -> np.ndarray:
     return np.asarray(dofs, dtype=int)
 
 
-def _skew_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
+def rotation_error(current: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Rotation vector (world frame, rad) that turns orientation ``current`` into ``target`` (3×3)."""
     q_cur, q_tgt, err = np.empty(4), np.empty(4), np.empty(3)
     mujoco.mju_mat2Quat(q_cur, current.reshape(-1))
@@ -424,7 +435,7 @@ class Teacher:
         if target.shape != (3, 3) or not np.allclose(target @ target.T, np.eye(3), atol=1e-6):
             raise BiolabError("an orientation target must be a 3x3 rotation matrix; build one with "
                               "biolab.control.look_rotation(direction)")
-        return _skew_error(data.site_xmat[self.site].reshape(3, 3), target), jr[:, D], dr[:, D]
+        return rotation_error(data.site_xmat[self.site].reshape(3, 3), target), jr[:, D], dr[:, D]
 
     def _constraints(self, data) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Constraint rows that involve only this complex's DOFs.

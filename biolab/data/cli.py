@@ -98,17 +98,19 @@ def add_commands(sub) -> None:
     _ray_arguments(p)
     p.set_defaults(func=cmd_synth_foveation)
 
-    from .motor import COMPLEXES, DEFAULT_CHUNK as MOTOR_CHUNK, DEFAULTS as MOTOR
+    from .motor import COMPLEXES, DEFAULT_CHUNK as MOTOR_CHUNK, DEFAULTS as MOTOR, NOISE as MOTOR_NOISE
 
-    p = synth.add_parser("motor", help="teacher reaches of one limb: DNN inputs and the teacher's activation changes")
-    p.add_argument("--complex", required=True, metavar="LIMB",
-                   help=f"{', '.join(COMPLEXES)} (no neck yet: motor data are built for position targets)")
+    p = synth.add_parser("motor", help="teacher reaches of one limb or head turns: DNN inputs and the teacher's "
+                                       "activations")
+    p.add_argument("--complex", required=True, metavar="COMPLEX",
+                   help=f"{', '.join(COMPLEXES)} (the limbs reach, the neck turns the head)")
     p.add_argument("--n", type=int, required=True, help="trials in total, 500 samples each (a rerun resumes or extends)")
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
     p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")
     p.add_argument("--chunk", type=int, default=MOTOR_CHUNK, help=f"trials per chunk (default {MOTOR_CHUNK})")
-    p.add_argument("--noise", type=float, default=MOTOR["noise"],
-                   help=f"largest spread of the noise added to executed activations (default {MOTOR['noise']})")
+    p.add_argument("--noise", type=float, default=None,
+                   help="largest spread of the noise added to executed activations (default "
+                        + ", ".join(f"{v:g} {k}" for k, v in MOTOR_NOISE.items()) + ")")
     p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
                    help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
     p.add_argument("--executor", metavar="MODEL", default=None,

@@ -1,10 +1,14 @@
 """``biolab synth motor``: the motor DNNs' training set, teacher rollouts chunk by chunk, resumable.
 
-One *trial* is a reach of one complex, simulated with gravity and muscle dynamics
+One *trial* is a reach of one limb, simulated with gravity and muscle dynamics
 (:class:`~biolab.control.MotorController`'s step pattern): a random reachable start and target
 (:func:`~biolab.control.start_random_reach`), the teacher (:func:`~biolab.control.motor_teacher`)
 following a minimum-jerk plan of ``duration`` seconds and then holding, for ``settle`` seconds in
-all. Every control step is a sample:
+all. For the neck a trial is a head turn (:class:`~biolab.control.HeadController`, its teacher
+and its minimum-jerk turn of :data:`~biolab.control.head.TURN_S`) to a gaze direction drawn
+uniformly in the neck's range, and a chunk is one session of turns: the first from the upright
+head at rest, each next from where the last ended, so the turns start from held orientations
+across the range as the cannon's do (``attrs["trial_definition"]``). Every control step is a sample:
 
 - inputs: the voluntary DNN's and the reflex DNN's (:mod:`biolab.control.features`);
 - labels: the teacher's activation change ``Δa`` for that state (its static optimisation's
@@ -33,9 +37,10 @@ Format ``biolab.motor/5`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``reflex``     (n, S, Fr) float32 reflex inputs per step (zero before the hold)
 ``delta``      (n, S, M)  float32 the teacher's Δa per step
 ``desired``    (n, S, M)  float32 the teacher's desired activations per step
-``target``     (n, 3)     target, world frame (m)
-``start``      (n, 3)     effector position at the start (m)
-``final_error`` (n,)      teacher's distance to the target at the end (m)
+``target``     (n, 3)     target, world frame (m); the neck: the gaze direction (unit vector)
+``start``      (n, 3)     effector position at the start (m); the neck: the head's forward axis
+``final_error`` (n,)      teacher's distance to the target at the end (m); the neck: the angle
+                          between the head's forward axis and the gaze (rad)
 ``noise``      (n,)       the trial's noise spread (activation)
 ``push``       (n, 3)     the pulse's force (N), zero when none
 ``push_time``  (n,)       its start, seconds after the reach's start
@@ -64,17 +69,15 @@ from dataclasses import asdict, dataclass
 from functools import partial
 from pathlib import Path
 
+import mujoco
 import numpy as np
 
-from ..body.groups import LIMBS, check_limb
+from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
 from . import store
 
-#: Complexes with motor DNN data. The neck is not among them: the head is turned by the neck
-#: muscles (biolab.control.HeadController), but these trials, features (plan point minus
-#: effector, in metres) and controller are built for position targets of a hand or foot; the
-#: neck's orientation targets need their own (README, motor networks).
-COMPLEXES = LIMBS
+#: Complexes with motor DNN data: the four limbs (reaches) and the neck (head turns).
+COMPLEXES = LIMBS + ("neck",)
 DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 #: Steps between recorded static optimisation problems (``torque``, ``factor``). Consecutive
 #: 2 ms steps pose nearly the same problem, and each costs (D, M+1+D) floats, 16 KB on the arm:
@@ -83,9 +86,18 @@ DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 FACTOR_EVERY = 2
 NOISE_TAU_S = 0.05
 PUSH_S = 0.04
-#: Defaults of the rollouts; pulse magnitudes per limb (a leg is heavier than an arm).
-DEFAULTS = dict(noise=0.02, push_share=0.5)
-PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0)}
+#: Defaults of the rollouts; the largest noise spread per kind of complex (NOISE_NECK says why the
+#: neck's is smaller); pulse magnitudes per complex (a leg is heavier than an arm).
+DEFAULTS = dict(push_share=0.5)
+NOISE_LIMB = 0.02
+#: The neck holds the head with a few weak muscles near their capacity in large turns (activations
+#: 0.3 holding a 30° yaw): at the limbs' 0.02 one of four test turns ended 16° off, at 0.005 the
+#: turns beyond 30° of yaw ended 5-8° off where the teacher without noise ends 1°. Enough to visit
+#: the states around the teacher's path, and the failures a network's errors lead to.
+NOISE_NECK = 0.005
+NOISE = {"limbs": NOISE_LIMB, "neck": NOISE_NECK}
+PUSH_N = {"left_arm": (5.0, 30.0), "right_arm": (5.0, 30.0), "left_leg": (20.0, 100.0), "right_leg": (20.0, 100.0),
+          "neck": (2.0, 10.0)}
 
 LAYOUT = store.Layout(
     format="biolab.motor/5",
@@ -113,11 +125,9 @@ LAYOUT = store.Layout(
 
 
 def check_complex(name: str) -> str:
-    if name == "neck":
-        raise BiolabError("the neck has no motor DNN data yet: biolab.control.HeadController turns the head "
-                          "with the neck muscles, but motor data and features are built for position targets "
-                          "of a hand or foot; choose " + ", ".join(COMPLEXES))
-    return check_limb(name, "motor data")
+    if name not in COMPLEXES:
+        raise BiolabError(f"motor data: {name!r} is not a complex; choose one of {', '.join(COMPLEXES)}")
+    return name
 
 
 @dataclass(frozen=True)
@@ -127,15 +137,17 @@ class MotorSynthConfig:
     Attributes
     ----------
     complex:
-        ``left_arm``, ``right_arm``, ``left_leg`` or ``right_leg``.
+        ``left_arm``, ``right_arm``, ``left_leg``, ``right_leg`` (reaches) or ``neck`` (head turns).
     seed:
         Data seed: the trials of chunk k come from ``(seed, k)``.
     chunk:
         Trials per chunk.
     duration, settle:
-        Seconds of the minimum-jerk plan, and of the whole trial.
+        Seconds of the minimum-jerk plan (default: a reach's 0.6, a head turn's
+        :data:`~biolab.control.head.TURN_S`), and of the whole trial (1.0).
     noise:
-        Largest noise spread added to the executed activations (0: pure teacher rollouts).
+        Largest noise spread added to the executed activations (0: pure teacher rollouts;
+        default :data:`NOISE` of the complex).
     push_share:
         Share of trials with a force pulse on the effector during the hold.
     executor:
@@ -150,25 +162,31 @@ class MotorSynthConfig:
     chunk: int = DEFAULT_CHUNK
     duration: float | None = None
     settle: float | None = None
-    noise: float = DEFAULTS["noise"]
+    noise: float | None = None
     push_share: float = DEFAULTS["push_share"]
     executor: str | None = None
 
     def __post_init__(self):
         from ..control.evaluate import REACH_DURATION_S, SETTLE_S
+        from ..control.head import TURN_S
 
         check_complex(self.complex)
+        if self.duration is None:
+            object.__setattr__(self, "duration", TURN_S if self.complex == "neck" else REACH_DURATION_S)
+        if self.noise is None:
+            object.__setattr__(self, "noise", NOISE_NECK if self.complex == "neck" else NOISE_LIMB)
         check_range("synth motor", "seed", self.seed, 0, 2**63 - 1, integer=True)
         check_range("synth motor", "chunk", self.chunk, 1, 1 << 16, integer=True)
         check_range("synth motor", "noise", self.noise, 0.0, 0.5)
         check_range("synth motor", "push_share", self.push_share, 0.0, 1.0)
-        object.__setattr__(self, "duration", float(REACH_DURATION_S if self.duration is None else self.duration))
+        object.__setattr__(self, "duration", float(self.duration))
         object.__setattr__(self, "settle", float(SETTLE_S if self.settle is None else self.settle))
         check_range("synth motor", "duration", self.duration, 0.05, 10.0)
         check_range("synth motor", "settle", self.settle, self.duration, 60.0)
 
     def attrs(self, body) -> dict:
         from ..control import MotorFeatures
+        from ..control.head import HEAD_FLOOR
         from ..control.policy import MOTOR_TONE
         from ..control.static_opt import EFFORT_WEIGHT
         from ..control.features import __doc__ as definition
@@ -182,12 +200,13 @@ class MotorSynthConfig:
                              "dofs": len(f.dofs), "factor_every": FACTOR_EVERY,
                              "factor_steps": -(-steps // FACTOR_EVERY)},
                 "seeds": {"data": self.seed}, "duration_s": self.duration, "settle_s": self.settle,
-                "timestep": dt, "teacher_tone": MOTOR_TONE, "teacher_effort_weight": EFFORT_WEIGHT, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
+                "timestep": dt, "teacher_tone": HEAD_FLOOR if self.complex == "neck" else MOTOR_TONE, "teacher_effort_weight": EFFORT_WEIGHT, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
                 "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
                 "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
                 "muscles": body.group(self.complex).muscle_names(body.model),
                 "label_definition": "delta = teacher's activation for the next step minus the current activation; "
                                     "desired = its static optimisation with bounds [0, 1]",
+                "trial_definition": NECK_TRIALS if self.complex == "neck" else REACH_TRIALS,
                 "feature_definition": definition, "code_version": store.code_version()}
 
     def to_dict(self) -> dict:
@@ -241,35 +260,102 @@ class _Demonstrator:
         return executed + self.noise
 
 
+REACH_TRIALS = ("a reach from a random reachable start posture at rest (neck at its tone) to a random reachable "
+                "target; target and start: effector positions (m), final_error: distance (m)")
+NECK_TRIALS = ("a head turn to a gaze direction uniform in the neck's range; a chunk is one session, its first turn "
+               "from the upright head at rest (neck at its tone), each next from where the last ended; target: the "
+               "gaze direction, start: the head's forward axis (unit vectors, world), final_error: their angle (rad)")
+
+
+class _Reaches:
+    """A chunk's trials of a limb: each from a random start posture (:func:`~biolab.control.draw_reach`)."""
+
+    def __init__(self, body, complex: str, rng, executor):
+        from ..control import motor_teacher
+
+        self.body, self.complex, self.rng, self.tone = body, complex, rng, body.neck_tone()
+        # Warm starts carry over from trial to trial within the chunk only: a resumed run's chunks
+        # start as an uninterrupted run's do.
+        self.teacher, self.executor = motor_teacher(body, complex, warm_start=True), executor
+
+    def draw(self) -> np.ndarray:
+        from ..control import draw_reach
+
+        return draw_reach(self.body, self.complex, self.rng, self.tone)
+
+    def begin(self, controller, data, target) -> np.ndarray:
+        controller.reset(data, target)
+        return data.site_xpos[controller.features.site].copy()
+
+    def error(self, controller, data, target) -> float:
+        return float(np.linalg.norm(target - data.site_xpos[controller.features.site]))
+
+
+class _HeadTurns:
+    """A chunk's trials of the neck: one session of head turns (:data:`NECK_TRIALS`), planned and
+    taught by a :class:`~biolab.control.HeadController`."""
+
+    def __init__(self, body, duration: float, rng, executor):
+        from ..control import CoordinationPolicy, HeadController
+
+        m, d, neck = body.model, body.data, body.group("neck").actuators
+        self.body, self.rng = body, rng
+        self.head = HeadController(body, turn=duration)
+        self.teacher = self.head.teacher
+        # An executor meets the demand of the head's own teacher, whose posture follows each turn.
+        self.executor = (CoordinationPolicy(executor.model, self.teacher, executor.omega)
+                         if isinstance(executor, CoordinationPolicy) else executor)
+        body.reset()
+        d.act[m.actuator_actadr[neck]] = d.ctrl[neck] = body.neck_tone()
+        mujoco.mj_forward(m, d)
+
+    def draw(self) -> np.ndarray:
+        from ..control.head import PITCH_RANGE_DEG, YAW_RANGE_DEG, gaze_direction
+
+        yaw, pitch = self.rng.uniform(-YAW_RANGE_DEG, YAW_RANGE_DEG), self.rng.uniform(-PITCH_RANGE_DEG, PITCH_RANGE_DEG)
+        return gaze_direction(self.body, yaw, pitch, self.head.forward)
+
+    def begin(self, controller, data, target) -> np.ndarray:
+        mujoco.mj_forward(self.body.model, data)      # the turn starts from the head's frame now (as a reach's)
+        self.head.aim(data, target, restart=True)
+        controller.follow(data, self.head.reference)
+        return self._forward(data)
+
+    def error(self, controller, data, target) -> float:
+        return float(np.arccos(np.clip(self._forward(data) @ target, -1.0, 1.0)))
+
+    def _forward(self, data) -> np.ndarray:
+        from ..control.head import FORWARD_LOCAL
+
+        return data.site_xmat[self.head.site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
+
+
 def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_trial=None,
                executor=None, executor_index: int = -1) -> dict:
     """Chunk ``k``'s arrays: its first ``rows`` trials (all ``cfg.chunk`` by default), driven by
     the teacher or by ``executor`` (a :class:`~biolab.control.NetworkPolicy` or
     :class:`~biolab.control.CoordinationPolicy`, recorded as ``executor_index``)."""
-    from ..control import MotorController, MotorFeatures, draw_reach, motor_teacher
+    from ..control import MotorController, MotorFeatures
 
     rng = np.random.default_rng([cfg.seed, k])
     m, d = body.model, body.data
     features = MotorFeatures.of(body, cfg.complex)
-    # Warm starts carry over from trial to trial within the chunk only: a resumed run's chunks
-    # start as an uninterrupted run's do.
-    teacher = motor_teacher(body, cfg.complex, warm_start=True)
-    tone = body.neck_tone()
+    trials = (_HeadTurns(body, cfg.duration, rng, executor) if cfg.complex == "neck"
+              else _Reaches(body, cfg.complex, rng, executor))
     dt = float(m.opt.timestep)
     steps = int(round(cfg.settle / dt))
     lo, hi = PUSH_N[cfg.complex]
     out = {name: [] for name in LAYOUT.arrays}
     for _ in range(cfg.chunk if rows is None else rows):
-        target = draw_reach(body, cfg.complex, rng, tone)
+        target = trials.draw()
         sigma = rng.uniform(0.0, cfg.noise)
         pushed = rng.uniform() < cfg.push_share
         direction = rng.standard_normal(3)
         force = direction / np.linalg.norm(direction) * rng.uniform(lo, hi) * pushed
         push_time = rng.uniform(cfg.duration, max(cfg.duration, cfg.settle - 0.15)) if pushed else np.inf
-        demo = _Demonstrator(teacher, steps, sigma, force, push_time, rng, dt, executor)
+        demo = _Demonstrator(trials.teacher, steps, sigma, force, push_time, rng, dt, trials.executor)
         controller = MotorController(m, features, demo, cfg.duration)
-        controller.reset(d, target)
-        start = d.site_xpos[features.site].copy()
+        start = trials.begin(controller, d, target)
         for _ in range(steps):
             controller.step(d)
         d.xfrc_applied[:] = 0.0
@@ -277,7 +363,7 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
             out[name].append(value)
         out["target"].append(target)
         out["start"].append(start)
-        out["final_error"].append(np.linalg.norm(target - d.site_xpos[features.site]))
+        out["final_error"].append(trials.error(controller, d, target))
         out["noise"].append(sigma)
         out["push"].append(force)
         out["push_time"].append(push_time if pushed else 0.0)
@@ -313,8 +399,15 @@ def _load_executor(cfg: MotorSynthConfig, body):
     if part == "voluntary":
         return NetworkPolicy(model), entry
     # The coordination DNN meets a teacher's demand: its own, so the recording teacher's warm start
-    # is not disturbed; with the task law it runs with (and is recorded with) in closed loop.
-    policy = CoordinationPolicy(model, motor_teacher(body, cfg.complex))
+    # is not disturbed; with the task law it runs with (and is recorded with) in closed loop. The
+    # neck's is the head controller's teacher, whose posture follows each turn (_HeadTurns binds it).
+    if cfg.complex == "neck":
+        from ..control import HeadController
+        from ..control.policy import NECK_COORDINATION_OMEGA
+
+        policy = CoordinationPolicy(model, HeadController(body).teacher, NECK_COORDINATION_OMEGA)
+    else:
+        policy = CoordinationPolicy(model, motor_teacher(body, cfg.complex))
     return policy, {**entry, "task_omega": policy.omega}
 
 

@@ -64,7 +64,7 @@ def cmd_eval_motor(args) -> None:
     voluntary, reflex, coordination = _motor_models(args.model)
     result = evaluate_motor(voluntary, reflex, coordination=coordination, complex=args.complex, n=args.n, seed=args.seed,
                             teacher=not args.no_teacher, training_targets=args.training_targets,
-                            coordination_omega=args.coordination_omega)
+                            coordination_omega=args.coordination_omega, hold_s=args.hold)
     save(result, args.output)
     print(markdown(result))
     print(f"wrote {args.output}/motor_eval.json and .md")
@@ -93,6 +93,8 @@ def add_commands(sub) -> None:
     p.add_argument("--saccades", type=int, default=DEFAULT_SACCADES)
     p.add_argument("--batch", type=int, default=256, help="views per render call (default 256)")
     p.add_argument("--spp", type=int, help="samples per photoreceptor (default: the training set's)")
+    p.add_argument("--hold", type=float, metavar="S", help="the neck: seconds the head holds each gaze after its "
+                                                          "0.5 s turn (default the bar's 10)")
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: targets from the training ranges (training colours and sizes), new seeds")
     p.add_argument("--int8", action="store_true",
@@ -100,20 +102,22 @@ def add_commands(sub) -> None:
     p.add_argument("-o", "--output", default="out/eval_foveation", help="output folder")
     p.set_defaults(func=cmd_eval_foveation)
 
-    from ..control.policy import COORDINATION_OMEGA
+    from ..control.policy import COORDINATION_OMEGA, NECK_COORDINATION_OMEGA
     from ..control.teacher import TASK_OMEGA
     from .motor import BARS, DEFAULT_N as MOTOR_N, DEFAULT_SEED as MOTOR_SEED
 
-    p = ev.add_parser("motor", help="closed-loop reaches to unseen targets, motor DNNs vs the teacher")
+    p = ev.add_parser("motor", help="closed-loop reaches (head turns) to unseen targets, motor DNNs vs the teacher")
     p.add_argument("model", metavar="MODEL", nargs="+",
                    help="a `biolab train motor` run folder, or its voluntary, reflex, coordination model.pt files")
-    p.add_argument("--complex", choices=tuple(BARS), help="the limb (default: the models')")
+    p.add_argument("--complex", choices=tuple(BARS) + ("neck",), help="the complex (default: the models')")
     p.add_argument("--n", type=int, default=MOTOR_N, help=f"targets (default {MOTOR_N})")
     p.add_argument("--seed", type=int, default=MOTOR_SEED, help=f"target seed (default {MOTOR_SEED})")
     p.add_argument("--no-teacher", action="store_true", help="skip the teacher on the same targets")
     p.add_argument("--coordination-omega", type=float, metavar="W",
-                   help="bandwidth (rad/s) of the task law the coordination DNN meets (default %g; the "
-                        "teacher's is %g)" % (COORDINATION_OMEGA, TASK_OMEGA))
+                   help="bandwidth (rad/s) of the task law the coordination DNN meets (default %g, the neck's "
+                        "%g; the teachers' %g)" % (COORDINATION_OMEGA, NECK_COORDINATION_OMEGA, TASK_OMEGA))
+    p.add_argument("--hold", type=float, metavar="S", help="the neck: seconds the head holds each gaze after its "
+                                                          "0.5 s turn (default the bar's 10)")
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: the first reach of each training chunk instead of unseen targets")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")

@@ -65,7 +65,7 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
                    seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
                    progress: bool = True, training_targets: bool = False, coordination=None,
-                   coordination_omega: float | None = None) -> dict:
+                   coordination_omega: float | None = None, hold_s: float | None = None) -> dict:
     """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
 
     Parameters
@@ -95,6 +95,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         The bandwidth of the task law whose demand the coordination DNN meets (rad/s; default
         :data:`~biolab.control.policy.COORDINATION_OMEGA`; the teacher and its labels keep the
         teacher's own, with which the data were made).
+    hold_s
+        The neck only: seconds each gaze is held after the turn (:func:`evaluate_head`, which
+        evaluates a neck coordination DNN in place of this function's reaches).
 
     Returns
     -------
@@ -115,6 +118,16 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
 
     if voluntary is None and coordination is None:
         raise BiolabError("no motor model given; give a voluntary or a coordination model")
+    if (voluntary if voluntary is not None else coordination).meta.get("dataset_attrs", {}).get("complex") == "neck":
+        if voluntary is not None or reflex is not None:
+            raise BiolabError("the neck's voluntary and reflex DNNs are not evaluated in closed loop; give its "
+                              "coordination DNN (OUT/coordination/model.pt)")
+        if complex not in (None, "neck") or training_targets:
+            raise BiolabError("the neck's models turn the head: evaluate them with --complex neck on unseen gaze directions")
+        return evaluate_head(coordination, n=n, seed=seed, teacher=teacher, body=body, progress=progress,
+                             coordination_omega=coordination_omega, hold_s=hold_s)
+    if hold_s is not None:
+        raise BiolabError("a hold time applies to the neck's head turns; a reach's length is its training set's settle time")
     if voluntary is not None and voluntary.meta.get("eye") != "voluntary":
         raise BiolabError("the first model is not a voluntary motor DNN; give the model.pt of "
                           "`biolab train motor` OUT/voluntary (or the run folder OUT)")
@@ -200,8 +213,100 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
 
 
+def evaluate_head(coordination, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, teacher: bool = True, body=None,
+                  hold_s: float | None = None, coordination_omega: float | None = None, progress: bool = True) -> dict:
+    """Turn the head to ``n`` unseen gaze directions with the neck's coordination DNN and (``teacher``)
+    with the teacher, and hold each: the neck's bar (:mod:`biolab.control.head_trials`).
+
+    Both run :func:`~biolab.control.head_turn_trials` on the same seed, so the same gaze directions
+    (``default_rng(seed)``; training chunks come from ``default_rng([seed, k])``), from the upright
+    head at rest. The network is a :class:`~biolab.control.HeadController` with ``coordination``;
+    ``coordination_omega`` its task law's bandwidth (default
+    :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA`); ``hold_s`` the hold after the turn
+    (default the bar's 10 s).
+
+    Returns
+    -------
+    dict
+        ``{"complex": "neck", "n", "seed", "bar_deg", "turn_s", "hold_s", "policies",
+        "coordination": summary, "teacher": summary, "trials"}``, the summaries those of
+        :class:`~biolab.control.HeadTurnReport` plus ``step_ms``.
+    """
+    import torch
+    from threadpoolctl import threadpool_limits
+
+    from ..body import build_body
+    from ..control import HeadController, head_turn_trials
+    from ..control.head_trials import BAR_DEG, HOLD_S, TURN_BAR_S
+    from ..control.policy import NECK_COORDINATION_OMEGA
+
+    n = check_range("eval motor", "n", n, 1, 100_000, integer=True)
+    hold_s = HOLD_S if hold_s is None else hold_s
+    omega = NECK_COORDINATION_OMEGA if coordination_omega is None else coordination_omega
+    body = body or build_body()
+    runs = {"coordination": {"coordination": coordination, "coordination_omega": omega}}
+    if teacher:
+        runs["teacher"] = {}
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)            # one sample per step: more threads only contend
+    blas = threadpool_limits(1, user_api="blas")
+    try:
+        reports = {k: head_turn_trials(body, n=n, seed=seed, hold_s=hold_s, controller_factory=HeadController,
+                                       progress=progress, **options) for k, options in runs.items()}
+    finally:
+        torch.set_num_threads(threads)
+        blas.restore_original_limits()
+    return {"complex": "neck", "n": n, "seed": int(seed), "bar_deg": BAR_DEG, "turn_s": TURN_BAR_S, "hold_s": hold_s,
+            "coordination_options": coordination.meta.get("config", {}).get("coordination_options"),
+            "coordination_omega": omega, "policies": list(reports),
+            **{k: {**r.summary(), "step_ms": r.summary()["ms_per_step_median"]} for k, r in reports.items()},
+            "trials": {"yaw_deg": reports["coordination"].yaw, "pitch_deg": reports["coordination"].pitch,
+                       **{k: {"error_turn_deg": r.error_turn, "error_hold_max_deg": r.error_hold_max,
+                              "error_final_deg": r.error_final, "effort": r.effort} for k, r in reports.items()}}}
+
+
+def _coordination_name(result: dict) -> str:
+    options = [k if v is True else f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
+               for k, v in (recorded_options(result.get("coordination_options")) or {}).items()
+               if v and v != COORDINATION_DEFAULTS[k]]
+    if result.get("coordination_omega") is not None:
+        options.append(f"task law ω {result['coordination_omega']:g}/s")
+    return "coordination DNN (" + "; ".join(options + ["teacher's torque computed"]) + ")"
+
+
+def _table(result: dict, title: str, cols: list, name: dict, rows: list) -> str:
+    lines = [title, "", "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
+    lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
+    if "teacher" in result:
+        for k in ("network", "coordination"):
+            if k in result:
+                lines += ["", f"The {name[k]} controller's step takes {result[k]['step_ms'] / result['teacher']['step_ms']:.3f}× "
+                          "the teacher's, measured in the same process on the same trials."]
+    return "\n".join(lines)
+
+
+def _markdown_head(result: dict) -> str:
+    cols = [k for k in ("coordination", "teacher") if k in result]
+    deg = lambda v: "–" if v is None else f"{v:.2f}°"  # noqa: E731
+    rows = [(f"error {result['turn_s']:g} s after the start, median", lambda s: deg(s["error_turn_median_deg"])),
+            ("the same, 95th pct", lambda s: deg(s["error_turn_p95_deg"])),
+            (f"within {result['bar_deg']:g}°", lambda s: f"{100 * s['within_bar']:.0f}%"),
+            (f"largest error over the {result['hold_s']:g} s hold, median", lambda s: deg(s["error_hold_max_median_deg"])),
+            ("the same, 95th pct", lambda s: deg(s["error_hold_max_p95_deg"])),
+            ("error at the end, median", lambda s: deg(s["error_final_median_deg"])),
+            ("head roll over the hold, 95th pct", lambda s: deg(s["roll_max_p95_deg"])),
+            ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
+            ("torque residual (relative), median", lambda s: f"{s['relative_residual_median']:.3f}"),
+            ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
+    name = {"coordination": _coordination_name(result), "teacher": "teacher"}
+    return _table(result, f"neck: {result['n']} unseen gaze directions (seed {result['seed']}), head turns held "
+                  f"{result['hold_s']:g} s", cols, name, rows)
+
+
 def markdown(result: dict) -> str:
     """The evaluation as a Markdown table, the policies side by side."""
+    if result["complex"] == "neck":
+        return _markdown_head(result)
     cols = [k for k in ("network", "coordination", "labels", "teacher") if k in result]
     cm = lambda v: "–" if v is None else f"{100 * v:.1f} cm"  # noqa: E731
     rows = [("final error, median", lambda s: cm(s["final_error_median_m"])),
@@ -212,26 +317,12 @@ def markdown(result: dict) -> str:
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    options = [k if v is True else f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}"
-               for k, v in (recorded_options(result.get("coordination_options")) or {}).items()
-               if v and v != COORDINATION_DEFAULTS[k]]
-    if result.get("coordination_omega") is not None:
-        options.append(f"task law ω {result['coordination_omega']:g}/s")
-    coordination = "; ".join(options + ["teacher's torque computed"])
     name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
-            "coordination": f"coordination DNN ({coordination})",
+            "coordination": _coordination_name(result),
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
-    lines = [f"{result['complex']}: {result['n']} {which}, error "
-             f"{result['settle_s']:.1f} s after the start", "",
-             "| | " + " | ".join(name[c] for c in cols) + " |", "|---|" + "---|" * len(cols)]
-    lines += [f"| {label} | " + " | ".join(fmt(result[c]) for c in cols) + " |" for label, fmt in rows]
-    if "teacher" in result:
-        for k in ("network", "coordination"):
-            if k in result:
-                lines += ["", f"The {name[k]} controller's step takes {result[k]['step_ms'] / result['teacher']['step_ms']:.3f}× "
-                          "the teacher's, measured in the same process on the same trials."]
-    return "\n".join(lines)
+    return _table(result, f"{result['complex']}: {result['n']} {which}, error {result['settle_s']:.1f} s after the start",
+                  cols, name, rows)
 
 
 def save(result: dict, out_dir) -> Path:
