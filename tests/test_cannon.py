@@ -439,7 +439,7 @@ def test_a_neck_coordination_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny
     neck = load_model(fit(data, tmp_path / "run", eye="coordination", epochs=1, net={"hidden": [8]},
                           val_fraction=0.5, progress=False))
     loop = CannonLoop(None, None, seed=0, body=body, neck=neck)
-    assert loop.config["neck"] == "coordination DNN" and CannonLoop(None, None, body=body).config["neck"] == "teacher"
+    assert loop.config["neck"] == "coordination DNN" and "neck" not in CannonLoop(None, None, body=body).config
     made = []
 
     class Recording(HeadController):

@@ -281,7 +281,8 @@ class CannonLoop:
                 "flight_time_s": list(self.flight_time_s), "after_s": self.after_s,
                 "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive,
                 "familiar_size": self.size is not None,
-                "neck": "teacher" if self.neck_model is None else "coordination DNN"}
+                # only when set: runs of the teacher's neck made before the option still resume
+                **({} if self.neck_model is None else {"neck": "coordination DNN"})}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
