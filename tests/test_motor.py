@@ -748,6 +748,66 @@ def test_a_neck_coordination_dnn_turns_the_head_and_is_evaluated_beside_the_teac
     np.testing.assert_array_equal(a["voluntary"][:2], b["voluntary"][:2])
 
 
+def test_a_neck_voluntary_dnn_with_its_reflex_turns_the_head_without_the_teacher(body, neck_dataset, tmp_path,
+                                                                                 capsys):
+    """The neck's voluntary DNN in place of the whole teacher: its activations (plus the reflex's
+    adjustment once the turn has ended, from the lengths latched then) reached as fast as
+    activation dynamics allow, no demand computed; evaluated beside the teacher by the CLI."""
+    import json
+
+    import torch
+
+    from biolab.control import HeadController, activation_bounds, gaze_direction
+
+    run = tmp_path / "run"
+    fit_motor(neck_dataset, run, epochs=1, val_fraction=0.34, net={"hidden": [16]}, progress=False)
+    voluntary, reflex = (load_model(run / k / "model.pt") for k in ("voluntary", "reflex"))
+    m, d = body.model, body.data
+    body.reset()
+    head = HeadController(body, voluntary=voluntary, reflex=reflex, turn=0.05)
+    f = head.features
+    gaze = gaze_direction(body, 15.0, -5.0)
+    latched = None
+    for k in range(40):
+        mujoco.mj_step1(m, d)
+        act = d.act[f.actadr].copy()
+        if k == 0:
+            head.aim(d, gaze)
+        t = d.time - head.start_time
+        if latched is None and t >= 0.05 - 1e-9:
+            latched = f.lengths(d)
+        x = torch.from_numpy(f.voluntary(d, head.reference(t))[:f.voluntary_inputs].astype(np.float32))[None]
+        r = torch.from_numpy(f.reflex(d, latched).astype(np.float32))[None]
+        lower, upper = activation_bounds(m, d, head.actuators)
+        cmd = head.control(d, gaze)
+        with torch.no_grad():
+            wanted = voluntary(x)[0].double().numpy() + (0 if latched is None else reflex(r)[0].double().numpy())
+        np.testing.assert_allclose(cmd.desired, wanted, atol=1e-6)
+        np.testing.assert_allclose(cmd.solution.activation, np.clip(wanted, np.maximum(lower, 0), np.minimum(upper, 1)),
+                                   atol=1e-6)
+        assert cmd.demand is None and cmd.solution.residual is None and np.any(cmd.solution.activation != act)
+        mujoco.mj_step2(m, d)
+    assert latched is not None and np.array_equal(head.held, latched)
+    with pytest.raises(BiolabError, match="not both"):
+        HeadController(body, voluntary=voluntary, coordination=voluntary)
+    with pytest.raises(BiolabError, match="give voluntary= too"):
+        HeadController(body, reflex=reflex)
+    with pytest.raises(BiolabError, match="must be a neck voluntary DNN, not a neck reflex"):
+        HeadController(body, voluntary=reflex)
+    assert main(["eval", "motor", str(run), "--n", "2", "--hold", "0.2", "-o", str(tmp_path / "ev")]) == 0
+    out = capsys.readouterr().out
+    assert "| | voluntary + reflex DNNs | teacher |" in out
+    res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
+    assert res["policies"] == ["network", "teacher"] and res["reflex"]
+    assert res["network"]["relative_residual_median"] is None and res["teacher"]["relative_residual_median"] < 0.1
+    # The network and the teacher turn towards the same gaze directions, the teacher as without it.
+    from biolab.control import head_turn_trials
+
+    teacher = head_turn_trials(body, n=2, seed=0, hold_s=0.2)
+    np.testing.assert_allclose(res["trials"]["teacher"]["error_turn_deg"], teacher.error_turn, atol=1e-9)
+    assert res["trials"]["yaw_deg"] == teacher.yaw
+
+
 def _arm_coordination(body, tmp_path):
     data = synthesize_motor(tmp_path / "arm_data", 2, CFG, progress=False, body=body)
     return fit(data, tmp_path / "arm", eye="coordination", epochs=1, net={"hidden": [8]}, val_fraction=0.5,

@@ -20,7 +20,10 @@ neck muscles, with choices that make the law ask only for what the neck can deli
 
 A trained neck coordination DNN (``coordination``, :class:`~biolab.control.CoordinationPolicy`)
 can take the place of the static optimisation: the controller still plans the turn and computes
-the demand (task law, projection, inverse dynamics), the network chooses the activations.
+the demand (task law, projection, inverse dynamics), the network chooses the activations. A
+trained voluntary DNN (``voluntary``, with its reflex DNN or without,
+:class:`~biolab.control.NetworkPolicy`) takes the place of all of the teacher: from the planned
+turn and the neck's state to activations, no dynamics computed.
 
 The eyes are separate position servos (:meth:`biolab.body.Body.set_gaze`); only neck muscles
 are driven here.
@@ -33,8 +36,9 @@ import numpy as np
 
 from ..errors import BiolabError, check_range
 from .features import MotorFeatures
-from .muscles import ctrl_for_activation
-from .policy import NECK_COORDINATION_OMEGA, CoordinationPolicy
+from .muscles import activation_bounds, ctrl_for_activation
+from .policy import NECK_COORDINATION_OMEGA, CoordinationPolicy, NetworkPolicy
+from .static_opt import Solution
 from .teacher import Command, MinimumJerk, Teacher, look_rotation, rotation_error
 
 #: Defaults in one place: task bandwidth ω (rad/s), posture gains (1/s², 1/s), the co-contraction
@@ -174,6 +178,12 @@ class HeadController:
         The task law's bandwidth (rad/s) of the demand the network meets; default
         :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA` (which says why it is stiffer
         than the teacher's ``omega``).
+    voluntary, reflex
+        A trained neck voluntary DNN (``voluntary/model.pt``) in place of the whole teacher, and
+        optionally its reflex DNN (``reflex/model.pt``), which adds its adjustment once a turn
+        has ended (``held``: the muscle lengths then, as in the training data); not with
+        ``coordination``. Their commands carry no demand (``Command.demand``, ``qacc`` None;
+        ``solution.torque``, ``residual`` None): nothing computes the torque they should meet.
 
     Examples
     --------
@@ -185,7 +195,7 @@ class HeadController:
     def __init__(self, body, omega: float = HEAD_OMEGA, floor: float = HEAD_FLOOR,
                  posture_kp: float = HEAD_POSTURE_KP, posture_kd: float = HEAD_POSTURE_KD,
                  turn: float = TURN_S, replan: float = REPLAN_DEG, every: int = HEAD_EVERY,
-                 coordination=None, coordination_omega: float | None = None):
+                 coordination=None, coordination_omega: float | None = None, voluntary=None, reflex=None):
         owner = "HeadController"
         self.body = body
         neck = body.group("neck")
@@ -209,9 +219,17 @@ class HeadController:
         self._asked = None          # the last gaze direction asked for, before its range check
         self.features = MotorFeatures.of(body, "neck")
         self.policy = None
+        self.held = None            # the muscle lengths when the turn ended (the reflex's reference)
+        if coordination is not None and voluntary is not None:
+            raise BiolabError("HeadController takes a coordination DNN or a voluntary DNN, not both")
+        if reflex is not None and voluntary is None:
+            raise BiolabError("HeadController: a reflex DNN adjusts a voluntary DNN's activations; give voluntary= too")
         if coordination is not None:
             omega_dnn = NECK_COORDINATION_OMEGA if coordination_omega is None else coordination_omega
             self.policy = CoordinationPolicy(check_neck_model(coordination, self.features), self.teacher, omega_dnn)
+        elif voluntary is not None:
+            self.policy = NetworkPolicy(check_neck_model(voluntary, self.features, "voluntary"),
+                                        None if reflex is None else check_neck_model(reflex, self.features, "reflex"))
 
     def aim(self, data: mujoco.MjData, gaze_direction=None, restart: bool = False) -> None:
         """Set the gaze direction (world, within the neck's range; None: upright, straight ahead);
@@ -228,6 +246,7 @@ class HeadController:
         if restart or self.goal is None or _angle(goal, self.goal) > self.replan:
             self.start = data.site_xmat[self.site].reshape(3, 3).copy()
             self.start_time = data.time
+            self.held = None
         self.gaze, self.goal = g, goal
         self.teacher.rest = neck_posture(self.body, goal, self._scratch)
 
@@ -260,9 +279,12 @@ class HeadController:
             The teacher's last command (controls, static optimisation with its torque residual);
             on the steps between two solves (``every``), that command with this step's controls.
             With a coordination DNN, its activations' command: the demand's
-            :meth:`~biolab.control.Demand.solution_for` them, whose residual is the network's.
+            :meth:`~biolab.control.Demand.solution_for` them, whose residual is the network's;
+            with a voluntary DNN, its activations' command without a demand.
         """
         self.aim(data, gaze_direction)
+        if self.held is None and data.time - self.start_time >= self.path.duration - 1e-9:
+            self.held = self.features.lengths(data)
         if self.last is None or self._count % self.every == 0:
             reference = self.reference(data.time - self.start_time)
             if self.policy is None:
@@ -277,13 +299,18 @@ class HeadController:
         return self.last
 
     def _network_command(self, data: mujoco.MjData, reference) -> Command:
-        """The coordination DNN's activations, reached as fast as activation dynamics allow
+        """The network's activations, reached as fast as activation dynamics allow
         (:class:`~biolab.control.MotorController`'s rule), as a :class:`Command`."""
-        act = data.act[self.features.actadr]
+        act = data.act[self.features.actadr].copy()
         delta = self.policy(self, data, reference)
-        dem = self.policy.last
-        target = np.clip(act + delta, np.maximum(dem.lower, 0.0), np.minimum(np.maximum(dem.upper, dem.lower), 1.0))
+        dem = getattr(self.policy, "last", None)          # a coordination DNN's demand
+        lower, upper = (dem.lower, dem.upper) if dem is not None else \
+            activation_bounds(self.body.model, data, self.actuators)
+        target = np.clip(act + delta, np.maximum(lower, 0.0), np.minimum(np.maximum(upper, lower), 1.0))
         ctrl = ctrl_for_activation(self.body.model, data, self.actuators, target)
+        if dem is None:
+            error = rotation_error(data.site_xmat[self.site].reshape(3, 3), reference[0])
+            return Command(ctrl, Solution(target, np.zeros(0), None, None), None, error, act + delta, None)
         return Command(ctrl, dem.solution_for(target, self.teacher.effort_weight), dem.qacc, dem.error, act + delta, dem)
 
     def step(self, data: mujoco.MjData, gaze_direction=None) -> Command:
@@ -301,17 +328,19 @@ class HeadController:
         return float(np.degrees(np.arccos(np.clip(forward @ gaze, -1, 1))))
 
 
-def check_neck_model(model, features: MotorFeatures):
-    """``model`` if it is a neck coordination DNN for this body (one line otherwise)."""
+def check_neck_model(model, features: MotorFeatures, kind: str = "coordination"):
+    """``model`` if it is a neck ``kind`` DNN (coordination, voluntary or reflex) for this body
+    (one line otherwise)."""
     meta = getattr(model, "meta", {}) or {}
     part, trained = meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
-    hint = "give the coordination/model.pt of `biolab train motor` on `biolab synth motor --complex neck` data"
-    if part != "coordination" or trained != "neck":
-        raise BiolabError(f"the head's network must be a neck coordination DNN, not a {trained or '?'} "
+    hint = f"give the {kind}/model.pt of `biolab train motor` on `biolab synth motor --complex neck` data"
+    if part != kind or trained != "neck":
+        raise BiolabError(f"the head's network must be a neck {kind} DNN, not a {trained or '?'} "
                           f"{part or 'model'}; {hint}")
-    inputs = features.coordination_inputs(model.pace is not None)
+    inputs = {"coordination": lambda: features.coordination_inputs(model.pace is not None),
+              "voluntary": lambda: features.voluntary_inputs, "reflex": lambda: features.reflex_size}[kind]()
     if model.in_mean.shape[0] != inputs:
-        raise BiolabError(f"the neck coordination DNN takes {model.in_mean.shape[0]} inputs, this body's neck "
+        raise BiolabError(f"the neck {kind} DNN takes {model.in_mean.shape[0]} inputs, this body's neck "
                           f"{inputs} (another neck resolution?); {hint}")
     return model
 

@@ -33,7 +33,8 @@ class HeadTurnReport:
     ``turn_s`` after the start; ``error_hold_max`` its largest value over the hold that follows
     (``hold_s``), ``error_final`` its value at the end (the drift); ``roll_max`` the largest
     head roll over the hold; ``effort`` the mean activation of the neck muscles over the trial;
-    ``residual_*`` the static optimisation's relative torque residual over its solves;
+    ``residual_*`` the static optimisation's relative torque residual over its solves (empty
+    for a voluntary DNN, which computes no torque to meet);
     ``curves`` the error every :data:`CURVE_EVERY` steps; ``ms_per_step`` the wall time of a
     control step (MuJoCo's step included).
     """
@@ -165,7 +166,8 @@ def head_turn_trials(body, n: int = 20, seed: int = 0, hold_s: float = HOLD_S, t
             cmd = head.step(d, gaze)
             if cmd.solution is not solution:
                 solution = cmd.solution
-                residuals.append(solution.relative_residual)
+                if solution.residual is not None:     # a voluntary DNN's commands have none
+                    residuals.append(solution.relative_residual)
             errors[k], rolls[k] = head.error(d), head_roll(body, d)
             effort[k] = d.act[m.actuator_actadr[neck]].mean()
         report.ms_per_step.append(1e3 * (time.perf_counter() - start) / steps)
@@ -177,7 +179,8 @@ def head_turn_trials(body, n: int = 20, seed: int = 0, hold_s: float = HOLD_S, t
         report.error_final.append(float(errors[-1]))
         report.roll_max.append(float(np.abs(rolls[turn_steps - 1:]).max()))
         report.effort.append(float(effort.mean()))
-        report.residual_median.append(float(np.median(residuals)))
-        report.residual_p95.append(float(np.percentile(residuals, 95)))
+        if residuals:
+            report.residual_median.append(float(np.median(residuals)))
+            report.residual_p95.append(float(np.percentile(residuals, 95)))
         report.curves.append(errors[::CURVE_EVERY].copy())
     return report

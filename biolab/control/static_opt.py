@@ -61,10 +61,11 @@ class Solution:
         Per-muscle activations, within their bounds.
     constraint_force : numpy.ndarray
         Constraint forces λ: one per equality row, then one (≥ 0) per active joint limit.
-    torque : numpy.ndarray
-        The requested generalized forces τ.
-    residual : numpy.ndarray
-        ``Aᵀ a + Jᵀ λ − τ`` per degree of freedom (N·m or N).
+    torque : numpy.ndarray or None
+        The requested generalized forces τ (None for activations that no demand was computed
+        for: a voluntary DNN's, :class:`~biolab.control.HeadController`).
+    residual : numpy.ndarray or None
+        ``Aᵀ a + Jᵀ λ − τ`` per degree of freedom (N·m or N); None with ``torque``.
     dual : numpy.ndarray or None
         Per unknown (activations, then constraint forces), DAQP's multiplier of its bound in
         the scaled problem of ``_daqp`` (0: free): the active set a warm start begins from; None

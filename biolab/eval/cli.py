@@ -93,8 +93,6 @@ def add_commands(sub) -> None:
     p.add_argument("--saccades", type=int, default=DEFAULT_SACCADES)
     p.add_argument("--batch", type=int, default=256, help="views per render call (default 256)")
     p.add_argument("--spp", type=int, help="samples per photoreceptor (default: the training set's)")
-    p.add_argument("--hold", type=float, metavar="S", help="the neck: seconds the head holds each gaze after its "
-                                                          "0.5 s turn (default the bar's 10)")
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: targets from the training ranges (training colours and sizes), new seeds")
     p.add_argument("--int8", action="store_true",

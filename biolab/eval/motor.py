@@ -97,7 +97,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         teacher's own, with which the data were made).
     hold_s
         The neck only: seconds each gaze is held after the turn (:func:`evaluate_head`, which
-        evaluates a neck coordination DNN in place of this function's reaches).
+        evaluates the neck's DNNs on head turns in place of this function's reaches).
 
     Returns
     -------
@@ -119,13 +119,10 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     if voluntary is None and coordination is None:
         raise BiolabError("no motor model given; give a voluntary or a coordination model")
     if (voluntary if voluntary is not None else coordination).meta.get("dataset_attrs", {}).get("complex") == "neck":
-        if voluntary is not None or reflex is not None:
-            raise BiolabError("the neck's voluntary and reflex DNNs are not evaluated in closed loop; give its "
-                              "coordination DNN (OUT/coordination/model.pt)")
         if complex not in (None, "neck") or training_targets:
             raise BiolabError("the neck's models turn the head: evaluate them with --complex neck on unseen gaze directions")
-        return evaluate_head(coordination, n=n, seed=seed, teacher=teacher, body=body, progress=progress,
-                             coordination_omega=coordination_omega, hold_s=hold_s)
+        return evaluate_head(voluntary, reflex, coordination, n=n, seed=seed, teacher=teacher, body=body,
+                             progress=progress, coordination_omega=coordination_omega, hold_s=hold_s)
     if hold_s is not None:
         raise BiolabError("a hold time applies to the neck's head turns; a reach's length is its training set's settle time")
     if voluntary is not None and voluntary.meta.get("eye") != "voluntary":
@@ -213,24 +210,26 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
                                                  "arrival": r.arrival} for k, r in reports.items()}}}
 
 
-def evaluate_head(coordination, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, teacher: bool = True, body=None,
-                  hold_s: float | None = None, coordination_omega: float | None = None, progress: bool = True) -> dict:
-    """Turn the head to ``n`` unseen gaze directions with the neck's coordination DNN and (``teacher``)
-    with the teacher, and hold each: the neck's bar (:mod:`biolab.control.head_trials`).
+def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAULT_N, seed: int = DEFAULT_SEED,
+                  teacher: bool = True, body=None, hold_s: float | None = None, coordination_omega: float | None = None,
+                  progress: bool = True) -> dict:
+    """Turn the head to ``n`` unseen gaze directions with the neck's DNNs and (``teacher``) with the
+    teacher, and hold each: the neck's bar (:mod:`biolab.control.head_trials`).
 
-    Both run :func:`~biolab.control.head_turn_trials` on the same seed, so the same gaze directions
+    All run :func:`~biolab.control.head_turn_trials` on the same seed, so the same gaze directions
     (``default_rng(seed)``; training chunks come from ``default_rng([seed, k])``), from the upright
-    head at rest. The network is a :class:`~biolab.control.HeadController` with ``coordination``;
-    ``coordination_omega`` its task law's bandwidth (default
-    :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA`); ``hold_s`` the hold after the turn
-    (default the bar's 10 s).
+    head at rest. Each network is a :class:`~biolab.control.HeadController`: ``"network"`` with
+    ``voluntary`` (and ``reflex``, optional) in place of the whole teacher, ``"coordination"``
+    with ``coordination`` in place of its static optimisation, at the task law's bandwidth
+    ``coordination_omega`` (default :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA`);
+    ``hold_s`` is the hold after the turn (default the bar's 10 s).
 
     Returns
     -------
     dict
-        ``{"complex": "neck", "n", "seed", "bar_deg", "turn_s", "hold_s", "policies",
-        "coordination": summary, "teacher": summary, "trials"}``, the summaries those of
-        :class:`~biolab.control.HeadTurnReport` plus ``step_ms``.
+        ``{"complex": "neck", "n", "seed", "bar_deg", "turn_s", "hold_s", "reflex", "policies",
+        "network"/"coordination"/"teacher": summary, "trials"}``, the summaries those of
+        :class:`~biolab.control.HeadTurnReport` plus ``step_ms`` (each policy's only when run).
     """
     import torch
     from threadpoolctl import threadpool_limits
@@ -240,11 +239,17 @@ def evaluate_head(coordination, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, te
     from ..control.head_trials import BAR_DEG, HOLD_S, TURN_BAR_S
     from ..control.policy import NECK_COORDINATION_OMEGA
 
+    if voluntary is None and coordination is None:
+        raise BiolabError("no neck model given; give the neck's voluntary or coordination DNN")
     n = check_range("eval motor", "n", n, 1, 100_000, integer=True)
     hold_s = HOLD_S if hold_s is None else hold_s
     omega = NECK_COORDINATION_OMEGA if coordination_omega is None else coordination_omega
     body = body or build_body()
-    runs = {"coordination": {"coordination": coordination, "coordination_omega": omega}}
+    runs = {}
+    if voluntary is not None:
+        runs["network"] = {"voluntary": voluntary, "reflex": reflex}
+    if coordination is not None:
+        runs["coordination"] = {"coordination": coordination, "coordination_omega": omega}
     if teacher:
         runs["teacher"] = {}
     threads = torch.get_num_threads()
@@ -256,13 +261,19 @@ def evaluate_head(coordination, n: int = DEFAULT_N, seed: int = DEFAULT_SEED, te
     finally:
         torch.set_num_threads(threads)
         blas.restore_original_limits()
+    first = next(iter(reports.values()))
     return {"complex": "neck", "n": n, "seed": int(seed), "bar_deg": BAR_DEG, "turn_s": TURN_BAR_S, "hold_s": hold_s,
-            "coordination_options": coordination.meta.get("config", {}).get("coordination_options"),
-            "coordination_omega": omega, "policies": list(reports),
+            "reflex": reflex is not None,
+            "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
+            "coordination_omega": None if coordination is None else omega, "policies": list(reports),
             **{k: {**r.summary(), "step_ms": r.summary()["ms_per_step_median"]} for k, r in reports.items()},
-            "trials": {"yaw_deg": reports["coordination"].yaw, "pitch_deg": reports["coordination"].pitch,
+            "trials": {"yaw_deg": first.yaw, "pitch_deg": first.pitch,
                        **{k: {"error_turn_deg": r.error_turn, "error_hold_max_deg": r.error_hold_max,
                               "error_final_deg": r.error_final, "effort": r.effort} for k, r in reports.items()}}}
+
+
+def _network_name(result: dict) -> str:
+    return "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN"
 
 
 def _coordination_name(result: dict) -> str:
@@ -286,7 +297,7 @@ def _table(result: dict, title: str, cols: list, name: dict, rows: list) -> str:
 
 
 def _markdown_head(result: dict) -> str:
-    cols = [k for k in ("coordination", "teacher") if k in result]
+    cols = [k for k in ("network", "coordination", "teacher") if k in result]
     deg = lambda v: "–" if v is None else f"{v:.2f}°"  # noqa: E731
     rows = [(f"error {result['turn_s']:g} s after the start, median", lambda s: deg(s["error_turn_median_deg"])),
             ("the same, 95th pct", lambda s: deg(s["error_turn_p95_deg"])),
@@ -296,9 +307,10 @@ def _markdown_head(result: dict) -> str:
             ("error at the end, median", lambda s: deg(s["error_final_median_deg"])),
             ("head roll over the hold, 95th pct", lambda s: deg(s["roll_max_p95_deg"])),
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
-            ("torque residual (relative), median", lambda s: f"{s['relative_residual_median']:.3f}"),
+            ("torque residual (relative), median", lambda s: "–" if s["relative_residual_median"] is None
+             else f"{s['relative_residual_median']:.3f}"),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    name = {"coordination": _coordination_name(result), "teacher": "teacher"}
+    name = {"network": _network_name(result), "coordination": _coordination_name(result), "teacher": "teacher"}
     return _table(result, f"neck: {result['n']} unseen gaze directions (seed {result['seed']}), head turns held "
                   f"{result['hold_s']:g} s", cols, name, rows)
 
@@ -317,8 +329,7 @@ def markdown(result: dict) -> str:
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    name = {"network": "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN",
-            "coordination": _coordination_name(result),
+    name = {"network": _network_name(result), "coordination": _coordination_name(result),
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
     return _table(result, f"{result['complex']}: {result['n']} {which}, error {result['settle_s']:.1f} s after the start",
