@@ -303,7 +303,7 @@ class HeadController:
         (:class:`~biolab.control.MotorController`'s rule), as a :class:`Command`."""
         act = data.act[self.features.actadr].copy()
         delta = self.policy(self, data, reference)
-        dem = getattr(self.policy, "last", None)          # a coordination DNN's demand
+        dem = self.policy.last if isinstance(self.policy, CoordinationPolicy) else None
         lower, upper = (dem.lower, dem.upper) if dem is not None else \
             activation_bounds(self.body.model, data, self.actuators)
         target = np.clip(act + delta, np.maximum(lower, 0.0), np.minimum(np.maximum(upper, lower), 1.0))

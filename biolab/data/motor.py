@@ -174,7 +174,7 @@ class MotorSynthConfig:
         if self.duration is None:
             object.__setattr__(self, "duration", TURN_S if self.complex == "neck" else REACH_DURATION_S)
         if self.noise is None:
-            object.__setattr__(self, "noise", NOISE_NECK if self.complex == "neck" else NOISE_LIMB)
+            object.__setattr__(self, "noise", NOISE["neck" if self.complex == "neck" else "limbs"])
         check_range("synth motor", "seed", self.seed, 0, 2**63 - 1, integer=True)
         check_range("synth motor", "chunk", self.chunk, 1, 1 << 16, integer=True)
         check_range("synth motor", "noise", self.noise, 0.0, 0.5)
