@@ -425,10 +425,10 @@ def test_cli_errors_are_one_line(capsys):
     assert "--video" in capsys.readouterr().err
 
 
-def test_a_neck_coordination_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny_models, monkeypatch):
+def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny_models, monkeypatch):
     """``neck=``: the head controller of every shot runs the network (its commands carry the
-    network's activations), the run's configuration says so, and a model that is not a neck
-    coordination DNN is refused when the loop is built."""
+    network's activations), the run's configuration says so, a model that is not a neck DNN is
+    refused when the loop is built, and a voluntary DNN replaces the whole teacher."""
     from biolab.cannon import CannonLoop
     from biolab.control import HeadController
     from biolab.data.motor import MotorSynthConfig, synthesize_motor
@@ -454,3 +454,11 @@ def test_a_neck_coordination_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny
     assert head.last is not None and head.last.desired is not None and result.frames
     with pytest.raises(BiolabError, match="must be a neck coordination DNN"):
         CannonLoop(None, None, body=body, neck=load_model(tiny_models[0]))
+    # A neck voluntary DNN takes the place of the whole teacher: no demand computed.
+    voluntary = load_model(fit(data, tmp_path / "vol", eye="voluntary", epochs=1, net={"hidden": [8]},
+                               val_fraction=0.5, progress=False))
+    loop = CannonLoop(None, None, seed=0, body=body, neck=voluntary)
+    assert loop.config["neck"] == "voluntary DNN"
+    loop.shoot(0)
+    head = made[-1]
+    assert head.policy.voluntary is voluntary and head.last.demand is None and head.every == loop.head_every

@@ -220,6 +220,50 @@ def test_the_log_loss_scores_the_geometric_mean_of_the_relative_objective(datase
     assert len(read_log(tmp_path / "old" / "log.csv")) == 2
 
 
+def test_a_voluntary_dnn_trained_on_the_objective_meets_the_demand_from_plan_and_state(dataset, tmp_path):
+    """With ``objective`` the voluntary DNN reads its own inputs (plan and state, no torque) at the
+    steps that recorded the problem and is trained on the coordination DNN's log objective: its
+    activations, in (0, 1), come to score far better than the tone on the steps it trains on."""
+    import torch
+
+    path = fit(dataset, tmp_path / "vo", eye="voluntary", objective=True, net={"hidden": [64, 64]},
+               epochs=20, batch=20, val_fraction=0.34, patience=20, lr=3e-3, progress=False)
+    model = load_model(path)
+    assert model.bounded and model.meta["eye"] == "voluntary" and model.meta["config"]["objective"]
+    assert model.meta["config"]["coordination_options"] is None
+    data, plain = MotorData(dataset, "voluntary", objective=True), MotorData(dataset, "voluntary")
+    assert data.title == "left_arm voluntary (objective)" and data.bounded and not plain.bounded
+    x, y, f, B, H = data.read_chunk(0)
+    g = zarr.open_group(str(dataset), mode="r")
+    every = g.attrs["features"]["factor_every"]
+    # The inputs are the imitation network's, at every E-th step; the problem is the coordination DNN's.
+    np.testing.assert_array_equal(x, plain.read_chunk(0)[0][::every])
+    np.testing.assert_array_equal(f, MotorData(dataset, "coordination").read_chunk(0)[2])
+    assert x.shape[1] == model.in_mean.shape[0] == 85
+    log = read_log(tmp_path / "vo" / "log.csv")
+    assert log[-1]["train_loss"] < np.log(0.3) < log[0]["train_loss"], (log[0]["train_loss"], log[-1]["train_loss"])
+    with torch.no_grad():
+        a = model(torch.from_numpy(x))
+    assert 0 < a.min() and a.max() < 1
+    # The same run resumes; the imitation network in its folder is another configuration.
+    fit(dataset, tmp_path / "vo", eye="voluntary", objective=True, net={"hidden": [64, 64]},
+        epochs=21, batch=20, val_fraction=0.34, patience=20, lr=3e-3, progress=False)
+    assert len(read_log(tmp_path / "vo" / "log.csv")) == 21
+    with pytest.raises(BiolabError, match="objective differ"):
+        fit(dataset, tmp_path / "vo", eye="voluntary", net={"hidden": [64, 64]}, epochs=22, batch=20,
+            val_fraction=0.34, patience=20, lr=3e-3, progress=False)
+    # fit_motor: the reflex learns what the objective-trained voluntary DNN leaves of the labels.
+    paths = fit_motor(dataset, tmp_path / "both", voluntary_objective=True, epochs=1, batch=64, val_fraction=0.34,
+                      net={"hidden": [16]}, progress=False)
+    assert load_model(paths["voluntary"]).meta["config"]["objective"]
+    assert load_model(paths["reflex"]).meta["config"]["base_model"] == str(paths["voluntary"].resolve())
+    for part, message in (("reflex", "is fitted to its labels"), ("coordination", "is always trained on it")):
+        with pytest.raises(BiolabError, match=message):
+            MotorData(dataset, part, objective=True)
+    with pytest.raises(BiolabError, match="do not ask for the coordination DNN alone"):
+        fit_motor(dataset, tmp_path / "w", voluntary=False, coordination=True, voluntary_objective=True)
+
+
 def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics(body, dataset, tmp_path):
     """A paced coordination DNN reads the current activations and gives the next step's within
     the reach of MuJoCo's activation dynamics; there the teacher's bounded activations are the
@@ -344,6 +388,48 @@ def test_resume_and_extend_equal_one_run(body, dataset, tmp_path):
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
     with pytest.raises(BiolabError, match="noise"):
         synthesize_motor(part, 3, MotorSynthConfig(**{**CFG.to_dict(), "noise": 0.05}), progress=False, body=body)
+
+
+def test_the_teachers_task_law_is_a_setting_of_the_dataset(body, dataset, tmp_path):
+    """``omega`` poses the teacher's task law (and so the recorded demand) stiffer: the same trials
+    (same seed, starts and targets) ask for other torques once the hand is off its plan, the
+    dataset records the law, and a dataset of another law is not extended with it."""
+    clean = {**CFG.to_dict(), "noise": 0.0, "push_share": 0.0}
+    del clean["omega"], clean["problem_omega"]
+    for omega in (10.0, 40.0):
+        synthesize_motor(tmp_path / f"w{omega:g}", 3, MotorSynthConfig(**clean, omega=omega), progress=False, body=body)
+    a, b = _arrays(tmp_path / "w10"), _arrays(tmp_path / "w40")
+    g = zarr.open_group(str(tmp_path / "w40"), mode="r")
+    assert g.attrs["teacher_omega"] == 40.0 and zarr.open_group(str(dataset), mode="r").attrs["teacher_omega"] == 10.0
+    np.testing.assert_array_equal(a["target"], b["target"])
+    np.testing.assert_array_equal(a["start"], b["start"])
+    # A reach starts at rest on its plan: no error for the law to correct, the same first demand.
+    np.testing.assert_allclose(a["torque"][:, 0], b["torque"][:, 0], rtol=1e-5, atol=1e-5)
+    later = np.abs(a["torque"][:, 1:] - b["torque"][:, 1:]).max(axis=(1, 2))
+    assert np.all(later > 1e-2 * np.abs(a["torque"]).max()), later
+    with pytest.raises(BiolabError, match="teacher_omega"):
+        synthesize_motor(tmp_path / "w40", 4, MotorSynthConfig(**clean), progress=False, body=body)
+    # ``problem_omega``: the ω 10 teacher's trials, labels and states, with the problem posed at 40.
+    synthesize_motor(tmp_path / "p40", 3, MotorSynthConfig(**clean, problem_omega=40.0), progress=False, body=body)
+    p = _arrays(tmp_path / "p40")
+    assert zarr.open_group(str(tmp_path / "p40"), mode="r").attrs["problem_omega"] == 40.0
+    for k in ("voluntary", "reflex", "delta", "desired", "final_error"):
+        np.testing.assert_array_equal(p[k], a[k], err_msg=k)
+    np.testing.assert_allclose(p["torque"][:, 0], a["torque"][:, 0], rtol=1e-5, atol=1e-5)
+    assert np.all(np.abs(p["torque"][:, 1:] - a["torque"][:, 1:]).max(axis=(1, 2)) > 1e-2 * np.abs(a["torque"]).max())
+    # A dataset made before the settings existed was made at 10/s: it extends as such, not at 40.
+    import shutil
+
+    shutil.copytree(tmp_path / "w10", tmp_path / "old")
+    old = zarr.open_group(str(tmp_path / "old"), mode="r+")
+    for k in ("teacher_omega", "problem_omega"):
+        del old.attrs[k]
+    with pytest.raises(BiolabError, match="problem_omega=10.0, not 40.0"):
+        synthesize_motor(tmp_path / "old", 4, MotorSynthConfig(**clean, problem_omega=40.0), progress=False, body=body)
+    synthesize_motor(tmp_path / "old", 4, MotorSynthConfig(**clean), progress=False, body=body)
+    assert zarr.open_group(str(tmp_path / "old"), mode="r").attrs["n"] == 4
+    with pytest.raises(BiolabError, match="omega=60 is out of range"):
+        MotorSynthConfig(complex="neck", omega=60)
 
 
 @pytest.mark.slow
@@ -796,7 +882,7 @@ def test_a_neck_voluntary_dnn_with_its_reflex_turns_the_head_without_the_teacher
         HeadController(body, voluntary=reflex)
     assert main(["eval", "motor", str(run), "--n", "2", "--hold", "0.2", "-o", str(tmp_path / "ev")]) == 0
     out = capsys.readouterr().out
-    assert "| | voluntary + reflex DNNs | teacher |" in out
+    assert "| | voluntary + reflex DNNs (data at task law ω 10/s) | teacher |" in out
     res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
     assert res["policies"] == ["network", "teacher"] and res["reflex"]
     assert res["network"]["relative_residual_median"] is None and res["teacher"]["relative_residual_median"] < 0.1

@@ -15,7 +15,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
-    ablation of README "The cannon"). ``neck``: a neck coordination DNN's model file for the head
+    ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
     controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``). Returns the
     :class:`~biolab.cannon.run.CannonReport`.
     """
@@ -82,5 +82,6 @@ def add_commands(sub) -> None:
     p.add_argument("--no-size-cue", action="store_true",
                    help="no familiar-size cue: vergence is the tracker's only depth cue (the ablation)")
     p.add_argument("--neck", metavar="MODEL", help="a neck coordination DNN (coordination/model.pt of `biolab train "
-                                                  "motor` on neck data) in place of the neck's static optimisation")
+                                                  "motor` on neck data) in place of the neck's static optimisation, "
+                                                  "or a neck voluntary DNN (voluntary/model.pt) in place of its teacher")
     p.set_defaults(func=cmd_run_cannon)

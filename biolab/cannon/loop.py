@@ -206,9 +206,11 @@ class CannonLoop:
     passive:
         Move no limb (the baseline; module docstring).
     neck:
-        A loaded neck coordination DNN (``biolab train motor`` on ``--complex neck`` data) that
+        A loaded neck DNN (``biolab train motor`` on ``--complex neck`` data): a coordination DNN
         chooses the neck's activations for the head controller's demand in place of its static
-        optimisation (:class:`~biolab.control.HeadController`'s ``coordination``); None: the teacher's.
+        optimisation (:class:`~biolab.control.HeadController`'s ``coordination``), a voluntary DNN
+        takes the place of the whole teacher (its ``voluntary``: no demand computed online);
+        None: the teacher.
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -238,7 +240,9 @@ class CannonLoop:
             from ..control import MotorFeatures
             from ..control.head import check_neck_model
 
-            check_neck_model(neck, MotorFeatures.of(body, "neck"))     # refused before the loop is built
+            kind = "voluntary" if (getattr(neck, "meta", None) or {}).get("eye") == "voluntary" else "coordination"
+            check_neck_model(neck, MotorFeatures.of(body, "neck"), kind)     # refused before the loop is built
+            self.neck_kind = kind
         self.neck_model = neck
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
@@ -282,7 +286,7 @@ class CannonLoop:
                 "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive,
                 "familiar_size": self.size is not None,
                 # only when set: runs of the teacher's neck made before the option still resume
-                **({} if self.neck_model is None else {"neck": "coordination DNN"})}
+                **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"})}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -334,7 +338,8 @@ class CannonLoop:
         if self.head_every:
             from ..control import HeadController
 
-            f.head = HeadController(body, every=self.head_every, coordination=self.neck_model)
+            f.head = HeadController(body, every=self.head_every, **({} if self.neck_model is None
+                                                                    else {self.neck_kind: self.neck_model}))
         horizon = shot.flight_time + self.after_s
         wall = _time.perf_counter()
         # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's

@@ -27,7 +27,7 @@ from ..errors import check_range
 from .evaluate import REACH_DURATION_S
 from .features import MotorFeatures
 from .muscles import activation_bounds, ctrl_for_activation
-from .teacher import MinimumJerk, Teacher
+from .teacher import TASK_OMEGA, MinimumJerk, Teacher
 
 
 #: Co-contraction of the motor DNNs' teacher: the activation its effort term pulls towards.
@@ -58,17 +58,18 @@ COORDINATION_OMEGA = 20.0
 NECK_COORDINATION_OMEGA = 40.0
 
 
-def motor_teacher(body, group: str, warm_start: bool = False) -> Teacher:
+def motor_teacher(body, group: str, warm_start: bool = False, omega: float = TASK_OMEGA) -> Teacher:
     """The teacher of the motor DNNs: posture law towards the model's reference posture, effort
     about a co-contraction floor (:data:`MOTOR_TONE`).
 
     (:func:`~biolab.control.reach_trials` pulls towards each trial's start posture instead; the
     DNNs cannot see the start posture, so their teacher's must be a fixed one.) ``warm_start``
-    as :class:`~biolab.control.Teacher`'s, for a teacher stepped along trajectories.
+    and ``omega`` (the task law's bandwidth) as :class:`~biolab.control.Teacher`'s, for a teacher
+    stepped along trajectories.
     """
     g = body.group(group)
     return Teacher(body.model, g.actuators, g.joints, g.end_effector_site, rest_activation=MOTOR_TONE,
-                   warm_start=warm_start)
+                   warm_start=warm_start, omega=omega)
 
 
 class TeacherPolicy:

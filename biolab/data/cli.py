@@ -34,7 +34,8 @@ def cmd_synth_motor(args) -> None:
     from .store import open_dataset
 
     cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, noise=args.noise,
-                           push_share=args.push_share, executor=args.executor)
+                           push_share=args.push_share, omega=args.omega,
+                           problem_omega=args.problem_omega, executor=args.executor)
     try:
         synthesize_motor(args.output, args.n, cfg, ray_address=args.ray, workers=args.workers)
     except KeyboardInterrupt:
@@ -113,6 +114,11 @@ def add_commands(sub) -> None:
                         + ", ".join(f"{v:g} {k}" for k, v in MOTOR_NOISE.items()) + ")")
     p.add_argument("--push-share", type=float, default=MOTOR["push_share"],
                    help=f"share of trials pushed during the hold (default {MOTOR['push_share']})")
+    p.add_argument("--omega", type=float, default=None,
+                   help="the teacher's task-law bandwidth in rad/s (default the complex's teacher's: 10)")
+    p.add_argument("--problem-omega", type=float, default=None,
+                   help="the task law (rad/s) at which the recorded static-optimisation problem is posed "
+                        "(default --omega: the teacher's own)")
     p.add_argument("--executor", metavar="MODEL", default=None,
                    help="a trained voluntary or coordination DNN (OUT/voluntary/model.pt, OUT/coordination/model.pt) "
                         "drives the trials this run adds, the teacher labels them (DAgger); default: the teacher drives")

@@ -119,8 +119,10 @@ LAYOUT = store.Layout(
         "task": (lambda f: (f["factor_steps"], 3, f["dofs"]), "float32"),
     },
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
-              "teacher_tone", "teacher_effort_weight", "noise", "push_share", "push_n", "body"),
+              "teacher_tone", "teacher_effort_weight", "teacher_omega", "problem_omega", "noise", "push_share", "push_n", "body"),
     make="biolab synth motor --complex left_arm --n N -o",
+    # Before the task-law settings every teacher ran, and posed its problem, at 10/s (TASK_OMEGA, HEAD_OMEGA).
+    legacy={"teacher_omega": 10.0, "problem_omega": 10.0},
 )
 
 
@@ -150,6 +152,19 @@ class MotorSynthConfig:
         default :data:`NOISE` of the complex).
     push_share:
         Share of trials with a force pulse on the effector during the hold.
+    omega:
+        The teacher's task-law bandwidth (rad/s): the stiffness of the law whose demand it meets
+        (its labels). Default the complex's teacher's: :data:`~biolab.control.head.HEAD_OMEGA`
+        for the neck, :data:`~biolab.control.teacher.TASK_OMEGA` for the limbs. A stiffer
+        teacher is fragile under the data's noise (README, motor networks: at 40/s a third of
+        the neck's turns ended more than 20° off).
+    problem_omega:
+        The task law at which the recorded problem (``torque``, ``factor``, ``limits``,
+        ``task``) is posed, at the states the executor visits; default ``omega``, the teacher's
+        own problem, which its labels solve. A network trained on the problem without computing
+        the demand itself (the voluntary DNN on the objective, :mod:`biolab.train.motor`)
+        inherits this law: so its data can be driven by the robust teacher while posing the
+        stiffer law the coordination DNN runs with.
     executor:
         A trained voluntary or coordination DNN (``voluntary/model.pt`` or
         ``coordination/model.pt`` of ``biolab train motor``) that drives the chunks this run adds
@@ -164,17 +179,26 @@ class MotorSynthConfig:
     settle: float | None = None
     noise: float | None = None
     push_share: float = DEFAULTS["push_share"]
+    omega: float | None = None
+    problem_omega: float | None = None
     executor: str | None = None
 
     def __post_init__(self):
         from ..control.evaluate import REACH_DURATION_S, SETTLE_S
-        from ..control.head import TURN_S
+        from ..control.head import HEAD_OMEGA, TURN_S
 
         check_complex(self.complex)
         if self.duration is None:
             object.__setattr__(self, "duration", TURN_S if self.complex == "neck" else REACH_DURATION_S)
         if self.noise is None:
             object.__setattr__(self, "noise", NOISE["neck" if self.complex == "neck" else "limbs"])
+        if self.omega is None:
+            from ..control.teacher import TASK_OMEGA
+
+            object.__setattr__(self, "omega", HEAD_OMEGA if self.complex == "neck" else TASK_OMEGA)
+        object.__setattr__(self, "omega", float(check_range("synth motor", "omega", self.omega, 1, 50)))
+        problem = self.omega if self.problem_omega is None else self.problem_omega
+        object.__setattr__(self, "problem_omega", float(check_range("synth motor", "problem_omega", problem, 1, 50)))
         check_range("synth motor", "seed", self.seed, 0, 2**63 - 1, integer=True)
         check_range("synth motor", "chunk", self.chunk, 1, 1 << 16, integer=True)
         check_range("synth motor", "noise", self.noise, 0.0, 0.5)
@@ -200,7 +224,8 @@ class MotorSynthConfig:
                              "dofs": len(f.dofs), "factor_every": FACTOR_EVERY,
                              "factor_steps": -(-steps // FACTOR_EVERY)},
                 "seeds": {"data": self.seed}, "duration_s": self.duration, "settle_s": self.settle,
-                "timestep": dt, "teacher_tone": HEAD_FLOOR if self.complex == "neck" else MOTOR_TONE, "teacher_effort_weight": EFFORT_WEIGHT, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
+                "timestep": dt, "teacher_tone": HEAD_FLOOR if self.complex == "neck" else MOTOR_TONE, "teacher_effort_weight": EFFORT_WEIGHT,
+                "teacher_omega": self.omega, "problem_omega": self.problem_omega, "noise": self.noise, "noise_tau_s": NOISE_TAU_S, "push_share": self.push_share,
                 "push_n": list(PUSH_N[self.complex]), "push_s": PUSH_S,
                 "body": {"nq": int(body.model.nq), "nu": int(body.model.nu)},
                 "muscles": body.group(self.complex).muscle_names(body.model),
@@ -216,8 +241,10 @@ class MotorSynthConfig:
 class _Demonstrator:
     """The teacher as a policy that records each step and executes a noisy, pushed version."""
 
-    def __init__(self, teacher, steps: int, sigma: float, push, push_time: float, rng, dt: float, executor=None):
+    def __init__(self, teacher, steps: int, sigma: float, push, push_time: float, rng, dt: float, executor=None,
+                 problem_omega: float | None = None):
         self.teacher, self.sigma, self.push, self.push_time, self.rng, self.dt = teacher, sigma, push, push_time, rng, dt
+        self.problem_omega = None if problem_omega == teacher.omega else problem_omega
         self.executor = executor
         self.phi = np.exp(-dt / NOISE_TAU_S)
         self.k, self.steps = 0, steps
@@ -242,11 +269,13 @@ class _Demonstrator:
             self.rows["task"] = np.empty((K, 3, len(f.dofs)), np.float32)
         cmd = self.teacher.command(data, *reference, desired=True)
         if k % FACTOR_EVERY == 0:
-            C, d, B = cmd.demand.residual_factor()
-            self.rows["torque"][k // FACTOR_EVERY] = cmd.demand.torque
+            problem = (cmd.demand if self.problem_omega is None
+                       else self.teacher.demand(data, *reference, omega=self.problem_omega))
+            C, d, B = problem.residual_factor()
+            self.rows["torque"][k // FACTOR_EVERY] = problem.torque
             self.rows["factor"][k // FACTOR_EVERY] = np.concatenate([C, d[:, None]], axis=1)
             self.rows["limits"][k // FACTOR_EVERY] = B
-            self.rows["task"][k // FACTOR_EVERY] = cmd.demand.task_factor()
+            self.rows["task"][k // FACTOR_EVERY] = problem.task_factor()
         delta = cmd.solution.activation - data.act[f.actadr]
         self.rows["voluntary"][k] = f.voluntary(data, reference)
         self.rows["reflex"][k] = f.reflex(data, controller.held)
@@ -270,13 +299,13 @@ NECK_TRIALS = ("a head turn to a gaze direction uniform in the neck's range; a c
 class _Reaches:
     """A chunk's trials of a limb: each from a random start posture (:func:`~biolab.control.draw_reach`)."""
 
-    def __init__(self, body, complex: str, rng, executor):
+    def __init__(self, body, complex: str, rng, executor, omega: float):
         from ..control import motor_teacher
 
         self.body, self.complex, self.rng, self.tone = body, complex, rng, body.neck_tone()
         # Warm starts carry over from trial to trial within the chunk only: a resumed run's chunks
         # start as an uninterrupted run's do.
-        self.teacher, self.executor = motor_teacher(body, complex, warm_start=True), executor
+        self.teacher, self.executor = motor_teacher(body, complex, warm_start=True, omega=omega), executor
 
     def draw(self) -> np.ndarray:
         from ..control import draw_reach
@@ -295,12 +324,12 @@ class _HeadTurns:
     """A chunk's trials of the neck: one session of head turns (:data:`NECK_TRIALS`), planned and
     taught by a :class:`~biolab.control.HeadController`."""
 
-    def __init__(self, body, duration: float, rng, executor):
+    def __init__(self, body, duration: float, rng, executor, omega: float):
         from ..control import CoordinationPolicy, HeadController
 
         m, d, neck = body.model, body.data, body.group("neck").actuators
         self.body, self.rng = body, rng
-        self.head = HeadController(body, turn=duration)
+        self.head = HeadController(body, omega=omega, turn=duration)
         self.teacher = self.head.teacher
         # An executor meets the demand of the head's own teacher, whose posture follows each turn.
         self.executor = (CoordinationPolicy(executor.model, self.teacher, executor.omega)
@@ -340,8 +369,8 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
     rng = np.random.default_rng([cfg.seed, k])
     m, d = body.model, body.data
     features = MotorFeatures.of(body, cfg.complex)
-    trials = (_HeadTurns(body, cfg.duration, rng, executor) if cfg.complex == "neck"
-              else _Reaches(body, cfg.complex, rng, executor))
+    trials = (_HeadTurns(body, cfg.duration, rng, executor, cfg.omega) if cfg.complex == "neck"
+              else _Reaches(body, cfg.complex, rng, executor, cfg.omega))
     dt = float(m.opt.timestep)
     steps = int(round(cfg.settle / dt))
     lo, hi = PUSH_N[cfg.complex]
@@ -353,7 +382,7 @@ def make_chunk(cfg: MotorSynthConfig, body, k: int, rows: int | None = None, on_
         direction = rng.standard_normal(3)
         force = direction / np.linalg.norm(direction) * rng.uniform(lo, hi) * pushed
         push_time = rng.uniform(cfg.duration, max(cfg.duration, cfg.settle - 0.15)) if pushed else np.inf
-        demo = _Demonstrator(trials.teacher, steps, sigma, force, push_time, rng, dt, trials.executor)
+        demo = _Demonstrator(trials.teacher, steps, sigma, force, push_time, rng, dt, trials.executor, cfg.problem_omega)
         controller = MotorController(m, features, demo, cfg.duration)
         start = trials.begin(controller, d, target)
         for _ in range(steps):

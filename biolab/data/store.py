@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
@@ -66,6 +66,9 @@ class Layout:
         The large array compressed with Blosc-lz4 (the others use zarr's default codec).
     make:
         The command that makes one (for error messages).
+    legacy:
+        identity attrs that datasets made before they existed lack, and the value those had, so
+        that such datasets still resume and extend.
     """
 
     format: str
@@ -73,6 +76,7 @@ class Layout:
     identity: tuple[str, ...]
     compressed: str | None = None
     make: str = "biolab synth"
+    legacy: dict = field(default_factory=dict)
 
     @property
     def first(self) -> str:
@@ -168,7 +172,7 @@ def create_or_resume(path, n: int, attrs: dict, layout: Layout = FOVEATION):
     path = Path(path)
     if path.exists() and any(path.iterdir()):
         group = open_dataset(path, mode="r+", layout=layout)
-        theirs = dict(group.attrs)
+        theirs = {**layout.legacy, **group.attrs}
         diff = [k for k in layout.identity if _canon(theirs.get(k)) != _canon(attrs.get(k))]
         if diff:
             k = diff[0]

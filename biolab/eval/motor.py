@@ -202,7 +202,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
             "bar_m": bar, "settle_s": settle,
-            "reflex": reflex is not None,
+            "reflex": reflex is not None, **_voluntary_training(voluntary),
             "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
             "coordination_omega": None if coordination is None else policies["coordination"].omega,
             "policies": list(reports), **summaries,
@@ -263,7 +263,7 @@ def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAU
         blas.restore_original_limits()
     first = next(iter(reports.values()))
     return {"complex": "neck", "n": n, "seed": int(seed), "bar_deg": BAR_DEG, "turn_s": TURN_BAR_S, "hold_s": hold_s,
-            "reflex": reflex is not None,
+            "reflex": reflex is not None, **_voluntary_training(voluntary),
             "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
             "coordination_omega": None if coordination is None else omega, "policies": list(reports),
             **{k: {**r.summary(), "step_ms": r.summary()["ms_per_step_median"]} for k, r in reports.items()},
@@ -272,8 +272,23 @@ def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAU
                               "error_final_deg": r.error_final, "effort": r.effort} for k, r in reports.items()}}}
 
 
+def _voluntary_training(voluntary) -> dict:
+    """How the voluntary DNN was trained: on the static optimisation's objective or on the labels
+    (``voluntary_objective``), and the task law it learnt (``voluntary_omega``, rad/s): the
+    recorded problem's for the objective, the teacher's for the labels; ``None`` for data made
+    before the settings (10/s)."""
+    if voluntary is None:
+        return {"voluntary_objective": None, "voluntary_omega": None}
+    objective = bool(voluntary.meta.get("config", {}).get("objective", False))
+    attrs = voluntary.meta.get("dataset_attrs", {})
+    return {"voluntary_objective": objective, "voluntary_omega": attrs.get("problem_omega" if objective else "teacher_omega")}
+
+
 def _network_name(result: dict) -> str:
-    return "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN"
+    name = "voluntary + reflex DNNs" if result["reflex"] else "voluntary DNN"
+    details = (["trained on the objective"] if result.get("voluntary_objective") else []) + (
+        [f"data at task law ω {result['voluntary_omega']:g}/s"] if result.get("voluntary_omega") is not None else [])
+    return name + (f" ({'; '.join(details)})" if details else "")
 
 
 def _coordination_name(result: dict) -> str:

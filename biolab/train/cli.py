@@ -25,7 +25,7 @@ def cmd_train_motor(args) -> None:
 
     paths = fit_motor(args.data, args.output, reflex=not args.no_reflex, voluntary=not args.coordination_only,
                       coordination=args.coordination or args.coordination_only,
-                      coordination_options=_coordination_options(args),
+                      coordination_options=_coordination_options(args), voluntary_objective=args.voluntary_objective,
                       net=_net(args), epochs=args.epochs,
                       batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule,
                       seed=args.seed, patience=args.patience, device=args.device, resume=args.resume)
@@ -111,6 +111,9 @@ def add_commands(sub) -> None:
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option for both: hidden=300-300-300, activation=relu, init=he_normal")
     t.add_argument("--no-reflex", action="store_true", help="train the voluntary DNN only")
+    t.add_argument("--voluntary-objective", action="store_true",
+                   help="train the voluntary DNN on the static optimisation's objective (as the coordination DNN, "
+                        "from the plan and the state alone) instead of imitating the teacher's activations")
     t.add_argument("--coordination", action="store_true",
                    help="also train the coordination DNN (OUT/coordination): (q, q̇, torque) → activations, "
                         "on the static optimisation's objective")

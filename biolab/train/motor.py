@@ -9,6 +9,13 @@ one-step bounds of activation dynamics; :mod:`biolab.control.features` says why)
 DNN's input is the stored voluntary state without its last M values, the current activations.
 
 - ``part="voluntary"``: voluntary inputs → desired activations, every step of the trial.
+  With ``objective=True`` it is not fitted to the labels but trained as the coordination DNN is
+  (below: the static optimisation's log objective at the steps that recorded its problem, outputs
+  in (0, 1)), from its own inputs: the demand is computed from the plan and the state by the task
+  law, so a network that sees both can learn to meet it without being given it. Imitating the
+  labels (behaviour cloning) weighs every muscle alike; the objective weighs an activation error
+  by the torque it costs. The network then inherits the task law the data's problems were posed
+  at (``biolab synth motor --problem-omega``). Measured on the neck (README, motor networks).
 - ``part="reflex"``: reflex inputs → desired activations during the hold (steps from
   ``hold_step`` on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
@@ -116,12 +123,16 @@ class MotorData(ChunkedData):
         For the coordination DNN, :func:`coordination_options`: ``paced`` (module docstring:
         inputs that end with the current activations, the teacher's bounded activations as
         labels), ``task_weight`` and ``loss``.
+    objective
+        For the voluntary DNN: train it on the static optimisation's log objective instead of
+        the labels (module docstring).
     """
 
     units = "activation"
     log_loss = False
 
-    def __init__(self, path, part: str = "voluntary", base_model=None, options: dict | None = None):
+    def __init__(self, path, part: str = "voluntary", base_model=None, options: dict | None = None,
+                 objective: bool = False):
         import zarr
 
         self.path = Path(path)
@@ -147,15 +158,21 @@ class MotorData(ChunkedData):
         self.num_outputs = int(f["muscles"])
         self.options = coordination_options(part, options)
         self.paced = bool(self.options and self.options["paced"])
-        if part == "coordination":
-            self.task_weight, self.log_loss = self.options["task_weight"], self.options["loss"] == "log"
+        if objective and part != "voluntary":
+            raise BiolabError(f"objective=True trains the voluntary DNN on the static optimisation's objective; the "
+                              f"{part} DNN " + ("is always trained on it" if part == "coordination" else "is fitted to its labels"))
+        self.on_objective = part == "coordination" or bool(objective)
+        if self.on_objective:
+            self.task_weight = self.options["task_weight"] if self.options else 0.0
+            self.log_loss = self.options["loss"] == "log" if self.options else True
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
-            self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if self.paced else 0)
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
+        if part == "coordination":
+            self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if self.paced else 0)
         else:
             self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
-        self.bounded = part == "coordination"
-        self.objective = self._objective if part == "coordination" else None
+        self.bounded = self.on_objective
+        self.objective = self._objective if self.on_objective else None
         self.outputs = tuple(f"a_{m}" for m in attrs.get("muscles", range(self.num_outputs)))
         self.default_hidden = REFLEX_HIDDEN if part == "reflex" else VOLUNTARY_HIDDEN
         if base_model is not None and part != "reflex":
@@ -168,7 +185,8 @@ class MotorData(ChunkedData):
 
     @property
     def title(self) -> str:
-        return f"{self.attrs['complex']} {'paced ' if self.paced else ''}{self.part}"
+        on = " (objective)" if self.on_objective and self.part == "voluntary" else ""
+        return f"{self.attrs['complex']} {'paced ' if self.paced else ''}{self.part}{on}"
 
     @cached_property
     def pace(self) -> dict | None:
@@ -188,12 +206,13 @@ class MotorData(ChunkedData):
 
     def read_chunk(self, i: int, rows: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``;
-        for the coordination DNN also the problems' ``factor`` ``(m·K, D, M+1)``, ``limits`` ``(m·K, D, D)``
-        and ``task`` ``(m·K, 3, D)``."""
+        for a network trained on the objective (the coordination DNN's, the voluntary's with
+        ``objective``) the samples are the K steps that recorded the problem, with its ``factor``
+        ``(m·K, D, M+1)``, ``limits`` ``(m·K, D, D)`` and ``task`` ``(m·K, 3, D)``."""
         start, stop = self.bounds(i)
         pick = slice(None) if rows is None else rows
-        if self.part == "coordination":
-            return self._read_coordination(start, stop, pick)
+        if self.on_objective:
+            return self._read_problems(start, stop, pick)
         steps = slice(self.first_step, None)
         v = np.asarray(self.group["voluntary"][start:stop])[pick][:, steps]
         v = v.reshape(-1, v.shape[-1])
@@ -210,12 +229,14 @@ class MotorData(ChunkedData):
                 y -= self.base_model(torch.from_numpy(v)).numpy()
         return x.reshape(-1, x.shape[-1]), y
 
-    def _read_coordination(self, start: int, stop: int, pick) -> tuple[np.ndarray, ...]:
+    def _read_problems(self, start: int, stop: int, pick) -> tuple[np.ndarray, ...]:
         every, K, M = slice(None, None, self.every), self.samples_per_row, self.num_outputs
         dofs = int(self.attrs["features"]["dofs"])
         voluntary = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K]
-        torque = np.asarray(self.group["torque"][start:stop])[pick]
-        inputs = [voluntary[..., 9:9 + 2 * dofs], torque]
+        if self.part == "voluntary":
+            inputs = [voluntary[..., :self.num_features]]
+        else:
+            inputs = [voluntary[..., 9:9 + 2 * dofs], np.asarray(self.group["torque"][start:stop])[pick]]
         if self.paced:
             act = voluntary[..., -M:]
             inputs.append(act)
@@ -333,12 +354,13 @@ def limit_forces(limits, residual, sweeps: int = LIMIT_SWEEPS):
     return B, mu
 
 
-def open_training_data(path, part: str, base_model=None, coordination_options: dict | None = None) -> ChunkedData:
+def open_training_data(path, part: str, base_model=None, coordination_options: dict | None = None,
+                       objective: bool = False) -> ChunkedData:
     """The dataset at ``path`` for network ``part``, whatever its kind (foveation, limb vision or motor).
 
     ``part`` is the eye (``left``/``right``) of a foveation or limb vision dataset, the network
     (``voluntary``/``reflex``/``coordination``) of a motor dataset; ``coordination_options``
-    the coordination DNN's (:class:`MotorData`).
+    the coordination DNN's, ``objective`` the voluntary DNN's (:class:`MotorData`).
     """
     from .dataset import FORMAT as FOVEATION_FORMAT
     from .dataset import FoveationData
@@ -353,7 +375,10 @@ def open_training_data(path, part: str, base_model=None, coordination_options: d
     except Exception:  # FoveationData gives the one-line error for a missing or foreign folder
         pass
     if isinstance(fmt, str) and fmt.startswith("biolab.motor/"):      # older versions: MotorData says so
-        return MotorData(path, part, base_model, coordination_options)
+        return MotorData(path, part, base_model, coordination_options, objective)
+    if objective:
+        raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; objective=True applies to a motor "
+                          "voluntary DNN only")
     if coordination_options:
         raise BiolabError(f"{path} is a {fmt or FOVEATION_FORMAT} dataset; coordination options apply to a motor "
                           "coordination DNN only")
@@ -365,7 +390,8 @@ def open_training_data(path, part: str, base_model=None, coordination_options: d
 
 
 def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = False, voluntary: bool = True,
-              coordination_options: dict | None = None, **kwargs) -> dict[str, Path]:
+              coordination_options: dict | None = None, voluntary_objective: bool = False,
+              **kwargs) -> dict[str, Path]:
     """Train a complex's voluntary DNN, then its reflex DNN on the voluntary's residual, and
     optionally its coordination DNN.
 
@@ -384,6 +410,9 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         Train the voluntary DNN (``False`` with ``coordination``: the coordination DNN alone).
     coordination_options
         The coordination DNN's :func:`coordination_options` (``paced``, ``task_weight``).
+    voluntary_objective
+        Train the voluntary DNN on the static optimisation's objective instead of its labels
+        (:class:`MotorData`'s ``objective``).
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
@@ -403,7 +432,10 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
     if coordination_options and not coordination:
         raise BiolabError("coordination options apply to the coordination DNN: ask for it too "
                           "(--coordination or --coordination-only)")
-    paths = {"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", **kwargs)} if voluntary else {}
+    if voluntary_objective and not voluntary:
+        raise BiolabError("voluntary_objective trains the voluntary DNN: do not ask for the coordination DNN alone")
+    paths = ({"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", objective=voluntary_objective, **kwargs)}
+             if voluntary else {})
     if reflex and voluntary:
         paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
     if coordination:

@@ -49,9 +49,10 @@ from .model_file import save_model
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "lr_schedule", "betas", "eps", "seed",
                 "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee",
-                "coordination_options")
+                "coordination_options", "objective")
 #: What runs checkpointed before a key existed had, so that they still resume.
-_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "coordination_options": None}
+_LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "coordination_options": None,
+           "objective": False}
 
 
 
@@ -63,7 +64,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
         procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
         label_knee: float = 0.0, lr_schedule: str = "inverse_time",
-        coordination_options: dict | None = None) -> Path:
+        coordination_options: dict | None = None, objective: bool = False) -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -115,6 +116,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     coordination_options
         Motor coordination DNN only: ``{"paced": bool, "task_weight": float, "loss": str}``
         (:func:`biolab.train.motor.coordination_options`).
+    objective
+        Motor voluntary DNN only: train it on the static optimisation's objective, as the
+        coordination DNN, instead of fitting its labels (:class:`biolab.train.MotorData`).
 
     Returns
     -------
@@ -127,7 +131,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
                   base_model=None if base_model is None else str(Path(base_model).resolve()),
                   front=front, label_knee=label_knee, lr_schedule=lr_schedule,
-                  coordination_options=coordination_options)
+                  coordination_options=coordination_options, objective=bool(objective))
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -152,7 +156,7 @@ def _device(name: str) -> torch.device:
 
 def _open(kw) -> ChunkedData:
     data = open_training_data(kw["dataset_dir"], kw["eye"], base_model=kw["base_model"],
-                              coordination_options=kw["coordination_options"])
+                              coordination_options=kw["coordination_options"], objective=kw["objective"])
     if kw["pairs"] is not None:
         data.n = check_range("training", "pairs", kw["pairs"], 2, data.n, integer=True)
     return data
@@ -191,7 +195,7 @@ def _config(kw, data: ChunkedData) -> dict:
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
                 base_model=kw["base_model"],
-                coordination_options=data.options)
+                coordination_options=data.options, objective=bool(kw["objective"]))
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
@@ -285,7 +289,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
            val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
-           label_knee, lr_schedule, coordination_options) -> None:
+           label_knee, lr_schedule, coordination_options, objective) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
