@@ -54,7 +54,8 @@ Format ``biolab.motor/5`` (zarr group, first axis trials, chunked by ``attrs["ch
 ``task``       (n, K, 3, D)  float32 and ``Demand.task_factor``: the effector's share of that residual
 
 attrs: ``complex``, ``teacher_tone`` and ``teacher_effort_weight`` (the static optimisation's
-``a_rest`` and ``w``), ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
+``a_rest`` and ``w``), ``teacher_omega`` and ``problem_omega`` (the task laws of the labels and of
+the recorded problem, :class:`MotorSynthConfig`), ``features`` (``{"voluntary": Fv, "reflex": Fr, "muscles": M, "steps": S,
 "hold_step": H, "dofs": D, "factor_every": E, "factor_steps": K}``; the hold starts at step H;
 ``torque`` and ``factor`` hold steps 0, E, 2E, …), the rollout settings, ``seeds``,
 ``executors`` (the voluntary models that drove chunks: file and sha256) and
