@@ -20,7 +20,12 @@ and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the l
 sizes) per motor step, on one torch thread as the loop runs its own; ``projected`` adds them to
 the loop's stages.
 
-Run: ``.venv/bin/python benchmarks/bench_cannon.py [--quick] [--json PATH]``.
+With ``--limb MODEL`` (once per limb; trained limb voluntary DNNs, ``biolab train motor
+--voluntary-objective``) the same shots are also fired by a second loop whose limbs those
+networks drive, the two loops alternating shot by shot in either order on the same body, and the
+table adds both loops' real-time factors, their ratio and their interceptions.
+
+Run: ``.venv/bin/python benchmarks/bench_cannon.py [--quick] [--limb MODEL]... [--json PATH]``.
 """
 
 from __future__ import annotations
@@ -41,7 +46,24 @@ def _per_call(fn, calls: int) -> float:
     return (time.perf_counter() - start) / calls
 
 
-def run(quick: bool = False) -> dict:
+def _side_by_side(loop, limbs, shots: int) -> dict:
+    """The teacher's limbs against ``limbs``' voluntary DNNs, shot by shot in alternating order."""
+    from biolab.cannon import CannonLoop
+    from biolab.train import load_model
+
+    nets = CannonLoop(None, None, seed=0, body=loop.body, limbs=[load_model(p) for p in limbs])
+    loops, done = {"teacher": loop, "networks": nets}, {"teacher": [], "networks": []}
+    for k, order in enumerate(common.alternating(loops, shots)):
+        for name in order:
+            done[name].append(loops[name].shoot(k))
+    rt = {name: sum(r.sim_time for r in rs) / sum(r.wall_time for r in rs) for name, rs in done.items()}
+    return {"limbs": sorted(nets.limb_models), "shots": shots,
+            "realtime": {k: round(v, 3) for k, v in rt.items()}, "ratio": round(rt["networks"] / rt["teacher"], 3),
+            "intercepted": {name: sum(r.intercepted for r in rs) for name, rs in done.items()},
+            "effort": {name: round(sum(r.effort for r in rs) / len(rs), 4) for name, rs in done.items()}}
+
+
+def run(quick: bool = False, limbs=()) -> dict:
     import torch
 
     from biolab.cannon import CannonLoop
@@ -92,7 +114,9 @@ def run(quick: bool = False) -> dict:
             "ms_per_frame": {"2 vision dnns": round(1e3 * t2, 2), "10 vision dnns": round(1e3 * t10, 2),
                              "10 motor dnns": round(1e3 * tm, 2)},
             "projected_realtime_20_dnns": round(1.0 / projected, 3),
-            "intercepted": sum(r.intercepted for r in results), "load_avg": common.load_avg()}
+            "intercepted": sum(r.intercepted for r in results),
+            **({"limb_dnns": _side_by_side(loop, limbs, 2 if quick else 2 * SHOTS)} if limbs else {}),
+            "load_avg": common.load_avg()}
 
 
 def table(res: dict) -> str:
@@ -102,8 +126,16 @@ def table(res: dict) -> str:
         rows.append(f"| {name} | {v:.3f} | {100 * v / total:.0f}% |")
     rows.append(f"| **loop (2 DNNs)** | **{total:.3f}** | real-time factor **{res['realtime']:.3f}** |")
     for name, v in res["extra_wall_s_per_simulated_s"].items():
-        rows.append(f"| + {name} (not in the loop yet) | {v:.3f} | |")
+        rows.append(f"| + {name} (not in the default loop) | {v:.3f} | |")
     rows.append(f"| **projected, 20 DNNs** | | real-time factor **{res['projected_realtime_20_dnns']:.3f}** |")
+    side = res.get("limb_dnns")
+    if side:
+        rows += ["", f"Side by side, {side['shots']} shots each, alternating: the limbs' teachers against "
+                     f"voluntary DNNs for {', '.join(side['limbs'])}", "",
+                 "| limbs | real-time factor | intercepted | effort |", "|---|---|---|---|"]
+        rows += [f"| {name} | {side['realtime'][name]:.3f} | {side['intercepted'][name]} / {side['shots']} | "
+                 f"{side['effort'][name]:.4f} |" for name in ("teacher", "networks")]
+        rows.append(f"| **ratio** (networks / teacher) | **{side['ratio']:.3f}** | | |")
     return "\n".join(rows)
 
 
@@ -120,7 +152,9 @@ def heading(res: dict) -> str:
 
 
 def main(argv=None) -> int:
-    return common.main(argv, __doc__, lambda a: run(a.quick), table)
+    return common.main(argv, __doc__, lambda a: run(a.quick, a.limb or ()), table,
+                       options=lambda ap: ap.add_argument("--limb", metavar="MODEL", action="append",
+                                                          help="a limb voluntary DNN: also run the loop with it"))
 
 
 if __name__ == "__main__":

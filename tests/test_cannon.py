@@ -423,6 +423,8 @@ def test_cli_errors_are_one_line(capsys):
     assert "both --left and --right" in capsys.readouterr().err
     assert main(["run", "cannon", "--video", "a,b", "-o", "/tmp/never"]) == 2
     assert "--video" in capsys.readouterr().err
+    assert main(["run", "cannon", "--limb", "/tmp/never/voluntary.pt", "-o", "/tmp/never"]) == 2
+    assert "no model file at /tmp/never/voluntary.pt" in capsys.readouterr().err
 
 
 def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny_models, monkeypatch):
@@ -462,3 +464,51 @@ def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_pat
     loop.shoot(0)
     head = made[-1]
     assert head.policy.voluntary is voluntary and head.last.demand is None and head.every == loop.head_every
+
+
+def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_path, body, monkeypatch):
+    """``limbs=``: the chosen limb's activations are its voluntary DNN's (clipped to [0, 1]), its
+    teacher is never asked, the configuration names the networks, and a model that is not one
+    limb's voluntary DNN, or a second one for a limb, is refused when the loop is built."""
+    from biolab.cannon import CannonLoop
+    from biolab.control import NetworkPolicy
+    from biolab.data.motor import MotorSynthConfig, synthesize_motor
+    from biolab.train import fit, load_model
+
+    data = synthesize_motor(tmp_path / "arm", 2, MotorSynthConfig(complex="right_arm", chunk=1, duration=0.1, settle=0.12),
+                            progress=False, body=body)
+    arm = load_model(fit(data, tmp_path / "vol", eye="voluntary", objective=True, epochs=1, net={"hidden": [8]},
+                         val_fraction=0.5, progress=False))
+    loop = CannonLoop(None, None, seed=0, body=body, limbs=[arm])
+    assert loop.config["limbs"] == {"right_arm": "voluntary DNN"} and "limbs" not in CannonLoop(None, None, body=body).config
+    calls = []
+    activations = NetworkPolicy.activations
+
+    def recording(self, features, data, reference, held=None):
+        calls.append(activations(self, features, data, reference, held))
+        return calls[-1]
+
+    import biolab.control.muscles as muscles
+
+    arm_muscles, targets = loop.teachers["right_arm"].actuators, []
+    reach = muscles.ctrl_for_activation
+
+    def reaching(model, data, actuators, target):
+        if np.array_equal(actuators, arm_muscles):
+            targets.append(np.array(target))
+        return reach(model, data, actuators, target)
+
+    monkeypatch.setattr(NetworkPolicy, "activations", recording)
+    monkeypatch.setattr(muscles, "ctrl_for_activation", reaching)
+    monkeypatch.setattr(loop.teachers["right_arm"], "command", lambda *a, **k: pytest.fail("the teacher was asked"))
+    result = loop.shoot(0)        # perfect eyes send the right arm for shot 0
+    assert result.limb == "right_arm" and len(calls) > 10 and all(c.shape == (len(arm_muscles),) for c in calls)
+    # solved every motor_steps steps, held in between: the arm's last target is the last output, clipped
+    np.testing.assert_array_equal(targets[-1], np.clip(calls[-1], 0.0, 1.0))
+    assert len(targets) > loop.motor_steps * (len(calls) - 1)
+    coordination = load_model(fit(data, tmp_path / "co", eye="coordination", epochs=1, net={"hidden": [8]},
+                                  val_fraction=0.5, progress=False))
+    with pytest.raises(BiolabError, match="must be a right_arm voluntary DNN, not a right_arm coordination"):
+        CannonLoop(None, None, body=body, limbs=[coordination])
+    with pytest.raises(BiolabError, match="at most one voluntary DNN per limb.*a second right_arm"):
+        CannonLoop(None, None, body=body, limbs=[arm, arm])

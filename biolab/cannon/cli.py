@@ -10,13 +10,14 @@ DEFAULT_VIDEO = (0,)
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None):
+               neck=None, limbs=()):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
     ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
-    controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``). Returns the
+    controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``); ``limbs``: limb voluntary DNNs'
+    model files, each in place of its limb's teacher (its ``limbs``). Returns the
     :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
@@ -27,14 +28,17 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
 
     if (left is None) != (right is None):
         raise BiolabError("cannon: give both --left and --right model files, or neither (the cached defaults)")
+    # the motor models first: a wrong path is refused before the default eyes are made
+    neck_model = None if neck is None else load_model(neck)
+    limb_models = [load_model(path) for path in limbs]
     if left is None:
         left, right = default_models(scale, progress=progress)
     models = [load_model(left), load_model(right)]
     check_models(*models)
-    neck_model = None if neck is None else load_model(neck)
     loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8, familiar_size=familiar_size,
-                      vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model)
-    files = (left, right) if neck is None else (left, right, neck)
+                      vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
+                      limbs=limb_models)
+    files = (left, right, *(() if neck is None else (neck,)), *limbs)
     return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files)
 
 
@@ -50,7 +54,8 @@ def cmd_run_cannon(args) -> None:
     try:
         report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
-                            scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck)
+                            scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
+                            limbs=args.limb or ())
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -84,4 +89,7 @@ def add_commands(sub) -> None:
     p.add_argument("--neck", metavar="MODEL", help="a neck coordination DNN (coordination/model.pt of `biolab train "
                                                   "motor` on neck data) in place of the neck's static optimisation, "
                                                   "or a neck voluntary DNN (voluntary/model.pt) in place of its teacher")
+    p.add_argument("--limb", metavar="MODEL", action="append",
+                   help="a limb voluntary DNN (voluntary/model.pt of `biolab train motor --voluntary-objective` on a "
+                        "limb's data) in place of that limb's teacher; once per limb")
     p.set_defaults(func=cmd_run_cannon)

@@ -35,8 +35,9 @@ below the balls). The cannon fires shot ``k``
    this late correction is what brings the aim point's median error from 4 cm to 1 cm.
 
 Between frames the chosen limb's muscles get the motor teacher's activations
-(:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), solved every
-``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
+(:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), or its voluntary
+DNN's where one is given (``limbs``: the plan and the limb's state in, no dynamics computed),
+every ``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
 keep them are recomputed each step from the activation dynamics: holding the controls instead
 would drive the activations past the solution). The neck's and the limb's static optimisations
 are the loop's largest cost (41% at the last benchmark), and the loop runs BLAS on one thread
@@ -211,6 +212,12 @@ class CannonLoop:
         optimisation (:class:`~biolab.control.HeadController`'s ``coordination``), a voluntary DNN
         takes the place of the whole teacher (its ``voluntary``: no demand computed online);
         None: the teacher.
+    limbs:
+        Loaded limb voluntary DNNs (``biolab train motor --voluntary-objective`` on a limb's data),
+        at most one per limb, the limb read from each model: each takes the place of its limb's
+        teacher (the plan and the limb's state in, desired activations out, every
+        ``motor_steps`` steps as the teacher's solve; no dynamics computed online). The limbs
+        without one keep the teacher.
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -219,10 +226,12 @@ class CannonLoop:
                  spp: int = DEFAULTS["spp"], int8: bool = DEFAULTS["int8"],
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
-                 familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, body=None):
+                 familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, limbs=(),
+                 body=None):
         from ..body import build_body
         from ..bridge import BodyScene
-        from ..control import Teacher
+        from ..control import MotorFeatures, NetworkPolicy, Teacher
+        from ..control.policy import check_motor_model
 
         self.seed = check_range("cannon", "seed", seed, 0, 2**63 - 1, integer=True)
         self.body = body = build_body() if body is None else body
@@ -237,13 +246,20 @@ class CannonLoop:
         self.head_every = check_range("cannon", "head_every", head_every, 0, 50, integer=True)
         self.passive = bool(passive)
         if neck is not None:
-            from ..control import MotorFeatures
-            from ..control.head import check_neck_model
-
             kind = "voluntary" if (getattr(neck, "meta", None) or {}).get("eye") == "voluntary" else "coordination"
-            check_neck_model(neck, MotorFeatures.of(body, "neck"), kind)     # refused before the loop is built
+            check_motor_model(neck, MotorFeatures.of(body, "neck"), "neck", kind)     # refused before the loop is built
             self.neck_kind = kind
         self.neck_model = neck
+        self.limb_models = {}       # limb → (NetworkPolicy, its MotorFeatures)
+        for model in limbs:
+            name = (getattr(model, "meta", None) or {}).get("dataset_attrs", {}).get("complex")
+            if name not in LIMBS or name in self.limb_models:
+                raise BiolabError(f"cannon: limbs takes at most one voluntary DNN per limb ({', '.join(LIMBS)}), got "
+                                  f"{'a second ' + name if name in LIMBS else 'a ' + str(name or '?')} model; give "
+                                  "each limb's voluntary/model.pt of `biolab train motor` once")
+            features = MotorFeatures.of(body, name)
+            check_motor_model(model, features, name, "voluntary", who=f"cannon: the {name}'s network")
+            self.limb_models[name] = (NetworkPolicy(model), features)
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
         self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
@@ -286,7 +302,8 @@ class CannonLoop:
                 "motor_steps": self.motor_steps, "head_every": self.head_every, "passive": self.passive,
                 "familiar_size": self.size is not None,
                 # only when set: runs of the teacher's neck made before the option still resume
-                **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"})}
+                **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"}),
+                **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {})}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -448,7 +465,10 @@ class CannonLoop:
         if f.limb is not None:
             muscles = self.teachers[f.limb].actuators
             if f.steps % self.motor_steps == 0:
-                f.desired = self.teachers[f.limb].command(d, *f.path.at(d.time - f.t_launch - f.path_t0)).solution.activation
+                reference = f.path.at(d.time - f.t_launch - f.path_t0)
+                network = self.limb_models.get(f.limb)
+                f.desired = (self.teachers[f.limb].command(d, *reference).solution.activation if network is None
+                             else np.clip(network[0].activations(network[1], d, reference), 0.0, 1.0))
             d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
         tuc = clock()
         mujoco.mj_step2(m, d)

@@ -155,8 +155,8 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     video_shots:
         Shots to record into ``out/cannon.gif``.
     models:
-        Paths of the model files (left, right; their digests go into ``config.json``, so that a
-        rerun with other networks is refused).
+        Paths of the model files (left, right, then the neck's and the limbs' when given; their
+        digests go into ``config.json``, so that a rerun with other networks is refused).
     """
     from tqdm.auto import tqdm
 

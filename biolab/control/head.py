@@ -37,7 +37,7 @@ import numpy as np
 from ..errors import BiolabError, check_range
 from .features import MotorFeatures
 from .muscles import activation_bounds, ctrl_for_activation
-from .policy import NECK_COORDINATION_OMEGA, CoordinationPolicy, NetworkPolicy
+from .policy import NECK_COORDINATION_OMEGA, CoordinationPolicy, NetworkPolicy, check_motor_model
 from .static_opt import Solution
 from .teacher import Command, MinimumJerk, Teacher, look_rotation, rotation_error
 
@@ -226,10 +226,11 @@ class HeadController:
             raise BiolabError("HeadController: a reflex DNN adjusts a voluntary DNN's activations; give voluntary= too")
         if coordination is not None:
             omega_dnn = NECK_COORDINATION_OMEGA if coordination_omega is None else coordination_omega
-            self.policy = CoordinationPolicy(check_neck_model(coordination, self.features), self.teacher, omega_dnn)
+            self.policy = CoordinationPolicy(check_motor_model(coordination, self.features, "neck"), self.teacher,
+                                             omega_dnn)
         elif voluntary is not None:
-            self.policy = NetworkPolicy(check_neck_model(voluntary, self.features, "voluntary"),
-                                        None if reflex is None else check_neck_model(reflex, self.features, "reflex"))
+            self.policy = NetworkPolicy(check_motor_model(voluntary, self.features, "neck", "voluntary"),
+                                        None if reflex is None else check_motor_model(reflex, self.features, "neck", "reflex"))
 
     def aim(self, data: mujoco.MjData, gaze_direction=None, restart: bool = False) -> None:
         """Set the gaze direction (world, within the neck's range; None: upright, straight ahead);
@@ -326,23 +327,6 @@ class HeadController:
         forward = data.site_xmat[self.site].reshape(3, 3) @ np.asarray(FORWARD_LOCAL)
         gaze = self.forward if self.gaze is None else self.gaze
         return float(np.degrees(np.arccos(np.clip(forward @ gaze, -1, 1))))
-
-
-def check_neck_model(model, features: MotorFeatures, kind: str = "coordination"):
-    """``model`` if it is a neck ``kind`` DNN (coordination, voluntary or reflex) for this body
-    (one line otherwise)."""
-    meta = getattr(model, "meta", {}) or {}
-    part, trained = meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
-    hint = f"give the {kind}/model.pt of `biolab train motor` on `biolab synth motor --complex neck` data"
-    if part != kind or trained != "neck":
-        raise BiolabError(f"the head's network must be a neck {kind} DNN, not a {trained or '?'} "
-                          f"{part or 'model'}; {hint}")
-    inputs = {"coordination": lambda: features.coordination_inputs(model.pace is not None),
-              "voluntary": lambda: features.voluntary_inputs, "reflex": lambda: features.reflex_size}[kind]()
-    if model.in_mean.shape[0] != inputs:
-        raise BiolabError(f"the neck {kind} DNN takes {model.in_mean.shape[0]} inputs, this body's neck "
-                          f"{inputs} (another neck resolution?); {hint}")
-    return model
 
 
 def head_roll(body, data: mujoco.MjData) -> float:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from ..errors import check_range
+from ..errors import BiolabError, check_range
 from .evaluate import REACH_DURATION_S
 from .features import MotorFeatures
 from .muscles import activation_bounds, ctrl_for_activation
@@ -70,6 +70,23 @@ def motor_teacher(body, group: str, warm_start: bool = False, omega: float = TAS
     g = body.group(group)
     return Teacher(body.model, g.actuators, g.joints, g.end_effector_site, rest_activation=MOTOR_TONE,
                    warm_start=warm_start, omega=omega)
+
+
+def check_motor_model(model, features: MotorFeatures, complex: str, kind: str = "coordination",
+                      who: str = "the head's network"):
+    """``model`` if it is a ``complex`` ``kind`` DNN (coordination, voluntary or reflex) whose inputs
+    are ``features``' (one line otherwise: ``who`` must be …)."""
+    meta = getattr(model, "meta", {}) or {}
+    part, trained = meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
+    hint = f"give the {kind}/model.pt of `biolab train motor` on `biolab synth motor --complex {complex}` data"
+    if part != kind or trained != complex:
+        raise BiolabError(f"{who} must be a {complex} {kind} DNN, not a {trained or '?'} {part or 'model'}; {hint}")
+    inputs = {"coordination": lambda: features.coordination_inputs(model.pace is not None),
+              "voluntary": lambda: features.voluntary_inputs, "reflex": lambda: features.reflex_size}[kind]()
+    if model.in_mean.shape[0] != inputs:
+        raise BiolabError(f"the {complex} {kind} DNN takes {model.in_mean.shape[0]} inputs, this body's {complex} "
+                          f"{inputs} (another body or muscle resolution?); {hint}")
+    return model
 
 
 class TeacherPolicy:
@@ -127,14 +144,20 @@ class NetworkPolicy:
         pass
 
     def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
-        torch, f = self._torch, controller.features
+        f = controller.features
+        return self.activations(f, data, reference, controller.held) - data.act[f.actadr]
+
+    def activations(self, features: MotorFeatures, data: mujoco.MjData, reference, held=None) -> np.ndarray:
+        """The desired activations for ``reference`` (the plan's ``(x, v, a)`` now): the voluntary
+        DNN's, plus the reflex's once ``held`` (the muscle lengths latched when the plan ended)."""
+        torch, f = self._torch, features
         with torch.no_grad():
             x = torch.from_numpy(f.voluntary(data, reference)[:f.voluntary_inputs].astype(np.float32))[None]
             a = self.voluntary(x)[0].double().numpy()
-            if self.reflex is not None and controller.held is not None:
-                r = torch.from_numpy(f.reflex(data, controller.held).astype(np.float32))[None]
+            if self.reflex is not None and held is not None:
+                r = torch.from_numpy(f.reflex(data, held).astype(np.float32))[None]
                 a = a + self.reflex(r)[0].double().numpy()
-        return a - data.act[f.actadr]
+        return a
 
 
 class CoordinationPolicy:

@@ -15,7 +15,9 @@ DNN's input is the stored voluntary state without its last M values, the current
   law, so a network that sees both can learn to meet it without being given it. Imitating the
   labels (behaviour cloning) weighs every muscle alike; the objective weighs an activation error
   by the torque it costs. The network then inherits the task law the data's problems were posed
-  at (``biolab synth motor --problem-omega``). Measured on the neck (README, motor networks).
+  at (``biolab synth motor --problem-omega``): the coordination DNN's laws, 40/s on the neck and
+  20/s on the limbs. After one DAgger round it meets the neck's, the hand's and the foot's bars
+  (README, motor networks); behaviour cloning met neither the neck's nor the hand's.
 - ``part="reflex"``: reflex inputs → desired activations during the hold (steps from
   ``hold_step`` on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
