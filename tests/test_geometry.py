@@ -146,6 +146,34 @@ def test_render_array_is_render_without_the_metadata(rgb):
                                   biolab.RetinaRenderer("foveation", eyes, spp=2).render(seed=3).onv)
 
 
+def test_a_ctrl_c_inside_mitsubas_render_comes_back_as_an_interrupt(rgb, monkeypatch):
+    # Dr.Jit wraps a KeyboardInterrupt raised while its custom operation processes mi.render's
+    # arguments in RuntimeErrors, two deep as seen in a killed synthesis run; the renderer must
+    # hand it back as KeyboardInterrupt, or the CLI's resume message is lost to a traceback.
+    import mitsuba as mi
+
+    renderer = biolab.RetinaRenderer("foveation", [biolab.Eye(side="left")], spp=1)
+
+    def interrupted(*args, **kwargs):
+        try:
+            try:
+                raise KeyboardInterrupt
+            except KeyboardInterrupt as exc:
+                raise RuntimeError("drjit.CustomOp.add_input(): error encountered") from exc
+        except RuntimeError as exc:
+            raise RuntimeError("drjit.custom(): error while performing a custom operation") from exc
+
+    monkeypatch.setattr(mi, "render", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        renderer.render(seed=0)
+
+    def failing(*args, **kwargs):
+        raise RuntimeError("a real failure")
+
+    monkeypatch.setattr(mi, "render", failing)
+    with pytest.raises(RuntimeError, match="a real failure"):
+        renderer.render(seed=0)
+
 def test_angle_signs():
     # θ > 0 turns the gaze towards +x (the eye's left), φ > 0 raises it.
     assert gaze_direction(10, 0)[0] > 0 and gaze_direction(-10, 0)[0] < 0

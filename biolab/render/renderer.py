@@ -164,9 +164,13 @@ class RetinaRenderer:
         try:
             img = mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
         except RuntimeError as exc:
-            # Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in a
-            # RuntimeError; hand it back as the interrupt it is, so long jobs stop cleanly.
-            if isinstance(exc.__cause__, KeyboardInterrupt):
+            # Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in one
+            # RuntimeError or more (one per argument being processed); hand it back as the
+            # interrupt it is, so long jobs stop cleanly.
+            cause = exc
+            while cause is not None and not isinstance(cause, KeyboardInterrupt):
+                cause = cause.__cause__
+            if cause is not None:
                 raise KeyboardInterrupt from None
             raise
         # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
