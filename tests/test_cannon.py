@@ -314,6 +314,9 @@ def test_perfect_eyes_intercept(body):
     assert result.intercepted and result.touched == result.limb == result.aim
     # every frame shows the world at its own time, so perfect lines of sight fit the flight exactly
     assert result.aim_error < 1e-3 and result.foveation_error < 3
+    # the teacher executes its plan to within centimetres (0.016 m on this shot): the limb's share
+    # of a miss, measured against the path the loop planned
+    assert 0 < result.path_error < 0.04
     assert result.frames and all(f.triangulated for f in result.frames)
     with pytest.raises(BiolabError, match="neither"):
         CannonLoop(object(), None, body=body)

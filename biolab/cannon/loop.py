@@ -56,14 +56,16 @@ part touched; foveation error of each eye (the angle between its gaze and its tr
 sight to the ball), and its median once both eyes are within :data:`FOVEATED_DEG` of the ball;
 saccade latency (launch until both eyes have turned :data:`ONSET_DEG`: a frame to see, the
 network, the servo); head lag (angle between the head's forward axis and the mean
-gaze); the aim point's error against the ball's true position when it got there; effort (mean
-activation of every muscle).
+gaze); the aim point's error against the ball's true position when it got there (the eyes'
+share of a miss) and the limb's distance from its planned path at the arrival (the muscles'
+share); effort (mean activation of every muscle).
 """
 
 from __future__ import annotations
 
 import time as _time
 from dataclasses import asdict, dataclass, field, replace
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
@@ -160,6 +162,11 @@ class ShotResult:
     effort: float
     sim_time: float
     wall_time: float
+    #: The limb's end effector's distance (m) from its planned path's point at the planned
+    #: arrival (or when the shot ended, if sooner): how well the muscles executed the plan, where
+    #: ``aim_error`` is how well the eyes planned it (a miss is one or the other). NaN before
+    #: any plan, and in runs made before this field.
+    path_error: float = float("nan")
     stages: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
 
@@ -232,6 +239,7 @@ class CannonLoop:
         from ..bridge import BodyScene
         from ..control import MotorFeatures, NetworkPolicy, Teacher
         from ..control.policy import check_motor_model
+        from ..train.model_file import trained_for
 
         self.seed = check_range("cannon", "seed", seed, 0, 2**63 - 1, integer=True)
         self.body = body = build_body() if body is None else body
@@ -246,20 +254,20 @@ class CannonLoop:
         self.head_every = check_range("cannon", "head_every", head_every, 0, 50, integer=True)
         self.passive = bool(passive)
         if neck is not None:
-            kind = "voluntary" if (getattr(neck, "meta", None) or {}).get("eye") == "voluntary" else "coordination"
+            kind = "voluntary" if trained_for(neck)[0] == "voluntary" else "coordination"
             check_motor_model(neck, MotorFeatures.of(body, "neck"), "neck", kind)     # refused before the loop is built
             self.neck_kind = kind
         self.neck_model = neck
-        self.limb_models = {}       # limb → (NetworkPolicy, its MotorFeatures)
+        self.limb_models = {}       # limb → its LimbNetwork
         for model in limbs:
-            name = (getattr(model, "meta", None) or {}).get("dataset_attrs", {}).get("complex")
+            name = trained_for(model)[1]
             if name not in LIMBS or name in self.limb_models:
                 raise BiolabError(f"cannon: limbs takes at most one voluntary DNN per limb ({', '.join(LIMBS)}), got "
                                   f"{'a second ' + name if name in LIMBS else 'a ' + str(name or '?')} model; give "
                                   "each limb's voluntary/model.pt of `biolab train motor` once")
             features = MotorFeatures.of(body, name)
             check_motor_model(model, features, name, "voluntary", who=f"cannon: the {name}'s network")
-            self.limb_models[name] = (NetworkPolicy(model), features)
+            self.limb_models[name] = LimbNetwork(NetworkPolicy(model), features)
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
         self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
@@ -465,10 +473,14 @@ class CannonLoop:
         if f.limb is not None:
             muscles = self.teachers[f.limb].actuators
             if f.steps % self.motor_steps == 0:
-                reference = f.path.at(d.time - f.t_launch - f.path_t0)
+                elapsed = d.time - f.t_launch - f.path_t0
+                reference = f.path.at(elapsed)
                 network = self.limb_models.get(f.limb)
                 f.desired = (self.teachers[f.limb].command(d, *reference).solution.activation if network is None
-                             else np.clip(network[0].activations(network[1], d, reference), 0.0, 1.0))
+                             else network.desired(d, reference))
+                if elapsed <= f.path.duration:
+                    site = self.body.group(f.limb).end_effector_site
+                    f.path_error = float(np.linalg.norm(d.site_xpos[site] - reference[0]))
             d.ctrl[muscles] = ctrl_for_activation(m, d, muscles, f.desired)
         tuc = clock()
         mujoco.mj_step2(m, d)
@@ -504,7 +516,8 @@ class CannonLoop:
             limb=f.limb or "", plan_time=f.plan_time, aim_error=aim_error, closest=f.closest,
             saccade_latency=latency, foveation_error=float(np.median(after)),
             head_lag=float(np.mean([x.head_lag for x in f.frames])), effort=float(np.mean(f.effort)),
-            sim_time=float(d.time - f.t_launch), wall_time=wall, stages=dict(f.stages), frames=f.frames)
+            sim_time=float(d.time - f.t_launch), wall_time=wall, path_error=f.path_error, stages=dict(f.stages),
+            frames=f.frames)
 
     def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool) -> FrameLog:
         position = self.body.data.xpos[f.ball.body]
@@ -515,6 +528,17 @@ class CannonLoop:
                         (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),
                         tuple(round(float(v), 3) for v in delta[0]),
                         tuple(round(float(v), 3) for v in delta[1]), lag, bool(triangulated), f.limb or "")
+
+
+class LimbNetwork(NamedTuple):
+    """A limb's voluntary DNN in the loop: the network and the features it reads."""
+
+    policy: object      # biolab.control.NetworkPolicy
+    features: object    # biolab.control.MotorFeatures of its limb
+
+    def desired(self, data: mujoco.MjData, reference) -> np.ndarray:
+        """The limb's desired activations for the plan's ``(x, v, a)`` now, within [0, 1]."""
+        return np.clip(self.policy.activations(self.features, data, reference), 0.0, 1.0)
 
 
 @dataclass
@@ -541,6 +565,7 @@ class _Flight:
     touched: str = ""
     touch_time: float = np.nan
     closest: float = np.inf
+    path_error: float = np.nan
     frames: list = field(default_factory=list)
     effort: list = field(default_factory=list)
     stages: dict = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))

@@ -76,8 +76,9 @@ def check_motor_model(model, features: MotorFeatures, complex: str, kind: str = 
                       who: str = "the head's network"):
     """``model`` if it is a ``complex`` ``kind`` DNN (coordination, voluntary or reflex) whose inputs
     are ``features``' (one line otherwise: ``who`` must be …)."""
-    meta = getattr(model, "meta", {}) or {}
-    part, trained = meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
+    from ..train.model_file import trained_for
+
+    part, trained = trained_for(model)
     hint = f"give the {kind}/model.pt of `biolab train motor` on `biolab synth motor --complex {complex}` data"
     if part != kind or trained != complex:
         raise BiolabError(f"{who} must be a {complex} {kind} DNN, not a {trained or '?'} {part or 'model'}; {hint}")

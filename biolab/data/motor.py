@@ -409,14 +409,14 @@ def _load_executor(cfg: MotorSynthConfig, body):
         return None, None
     from ..control import CoordinationPolicy, NetworkPolicy, motor_teacher
     from ..control.features import MotorFeatures
-    from ..train.model_file import load_model
+    from ..train.model_file import load_model, trained_for
 
     path = Path(cfg.executor)
     hint = "give the voluntary/model.pt or coordination/model.pt of `biolab train motor`"
     if not path.is_file():
         raise BiolabError(f"executor {path} is not a model file; {hint}")
     model = load_model(path)
-    part, trained = model.meta.get("eye"), model.meta.get("dataset_attrs", {}).get("complex")
+    part, trained = trained_for(model)
     if part not in ("voluntary", "coordination") or trained != cfg.complex:
         raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary or coordination motor DNN; "
                           f"{hint} run on {cfg.complex} data")

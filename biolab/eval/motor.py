@@ -115,28 +115,26 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     from ..control import (CoordinationPolicy, DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy,
                            ReachReport, TeacherPolicy, draw_reach, motor_teacher)
     from ..control.policy import COORDINATION_OMEGA
+    from ..train.model_file import trained_for
 
     if voluntary is None and coordination is None:
         raise BiolabError("no motor model given; give a voluntary or a coordination model")
-    if (voluntary if voluntary is not None else coordination).meta.get("dataset_attrs", {}).get("complex") == "neck":
+    trained = trained_for(voluntary if voluntary is not None else coordination)[1]
+    if trained == "neck":
         if complex not in (None, "neck") or training_targets:
             raise BiolabError("the neck's models turn the head: evaluate them with --complex neck on unseen gaze directions")
         return evaluate_head(voluntary, reflex, coordination, n=n, seed=seed, teacher=teacher, body=body,
                              progress=progress, coordination_omega=coordination_omega, hold_s=hold_s)
     if hold_s is not None:
         raise BiolabError("a hold time applies to the neck's head turns; a reach's length is its training set's settle time")
-    if voluntary is not None and voluntary.meta.get("eye") != "voluntary":
+    if voluntary is not None and trained_for(voluntary)[0] != "voluntary":
         raise BiolabError("the first model is not a voluntary motor DNN; give the model.pt of "
                           "`biolab train motor` OUT/voluntary (or the run folder OUT)")
-    attrs = (voluntary if voluntary is not None else coordination).meta.get("dataset_attrs", {})
-    trained = attrs.get("complex")
     if trained is None:
         raise BiolabError("the models are not motor DNNs; give the model.pt files of `biolab train motor`")
-    if reflex is not None and (voluntary is None or reflex.meta.get("eye") != "reflex"
-                               or reflex.meta.get("dataset_attrs", {}).get("complex") != trained):
+    if reflex is not None and (voluntary is None or trained_for(reflex) != ("reflex", trained)):
         raise BiolabError(f"the reflex model is not the {trained} reflex DNN trained with this voluntary one")
-    if coordination is not None and (coordination.meta.get("eye") != "coordination"
-                                     or coordination.meta.get("dataset_attrs", {}).get("complex") != trained):
+    if coordination is not None and trained_for(coordination) != ("coordination", trained):
         raise BiolabError(f"the coordination model is not a {trained} coordination DNN "
                           "(the model.pt of `biolab train motor --coordination` OUT/coordination)")
     complex = complex or trained
@@ -153,6 +151,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
         if model is not None and inputs != model.in_mean.shape[0]:
             raise BiolabError(f"the {model.meta['eye']} model expects {model.in_mean.shape[0]} inputs; this body's "
                               f"{complex} gives {inputs} (another body configuration?)")
+    attrs = (voluntary if voluntary is not None else coordination).meta["dataset_attrs"]
     duration = float(attrs.get("duration_s"))
     settle = float(attrs.get("settle_s") if settle is None else settle)
     steps = int(round(settle / m.opt.timestep))

@@ -60,6 +60,14 @@ def save_model(path, model: ScaledNet, meta: dict | None = None) -> Path:
                         "scaling": model.scaling, "meta": json.dumps(meta or {}, default=str)}, path)
 
 
+def trained_for(model) -> tuple[str | None, str | None]:
+    """What ``model`` was trained for: its part (``left``/``right`` for a vision DNN's eye,
+    ``voluntary``, ``reflex`` or ``coordination`` for a motor DNN) and the complex of its dataset
+    (None for foveation); ``(None, None)`` for anything that is not a loaded model."""
+    meta = getattr(model, "meta", None) or {}
+    return meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
+
+
 def load_model(path, device: str | torch.device = "cpu") -> ScaledNet:
     """Load a model file written by :func:`save_model`, ready for inference (``eval()`` mode).
 
