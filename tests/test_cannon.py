@@ -338,6 +338,7 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
         assert (out / name).is_file(), name
     summary = json.loads((out / "metrics.json").read_text())
     assert summary["shots"] == 2 and 0 <= summary["interception_rate"] <= 1
+    assert [m["index"] for m in summary["missed"]] == [r.index for r in first.results if not r.intercepted]
     frames = list(csv.DictReader((out / "frames.csv").open()))
     assert len(frames) == sum(len(r.frames) for r in first.results)
     float(frames[0]["error_left"]); assert "np." not in frames[0]["delta_left"]  # plain numbers
