@@ -108,3 +108,15 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+def interrupted_inside_drjit(*args, **kwargs):
+    """Stands in for ``mi.render``: a Ctrl-C as Dr.Jit wraps it while its custom operation
+    processes mi.render's arguments, two RuntimeErrors deep (as seen in a killed synthesis run)."""
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as exc:
+            raise RuntimeError("drjit.CustomOp.add_input(): error encountered") from exc
+    except RuntimeError as exc:
+        raise RuntimeError("drjit.custom(): error while performing a custom operation") from exc

@@ -309,7 +309,7 @@ def test_bad_input_is_one_line(rgb_module):
         scene.sync()
 
 
-def test_muscles_are_drawn_along_their_tendons_by_group_and_activation(rgb_module):
+def test_muscles_are_drawn_along_their_tendons_by_group_and_activation(rgb_module, monkeypatch):
     from biolab.bridge import BodyScene
     from biolab.bridge.colors import brightness, part_color
     from biolab.bridge.picture import (actuator_parts, activations, external_view, muscle_tubes,
@@ -337,3 +337,10 @@ def test_muscles_are_drawn_along_their_tendons_by_group_and_activation(rgb_modul
     scene = BodyScene(model, data, parts)
     image = external_view(scene, eyes(model, data), size=(48, 32), spp=2)
     assert image.shape == (32, 48, 3) and np.isfinite(image).all() and image.max() > 0
+    # a Ctrl-C during the picture (a cannon run's video) stops the run as an interrupt
+    import mitsuba as mi
+    from conftest import interrupted_inside_drjit
+
+    monkeypatch.setattr(mi, "render", interrupted_inside_drjit)
+    with pytest.raises(KeyboardInterrupt):
+        external_view(scene, eyes(model, data), size=(48, 32), spp=2)

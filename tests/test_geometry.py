@@ -147,23 +147,13 @@ def test_render_array_is_render_without_the_metadata(rgb):
 
 
 def test_a_ctrl_c_inside_mitsubas_render_comes_back_as_an_interrupt(rgb, monkeypatch):
-    # Dr.Jit wraps a KeyboardInterrupt raised while its custom operation processes mi.render's
-    # arguments in RuntimeErrors, two deep as seen in a killed synthesis run; the renderer must
-    # hand it back as KeyboardInterrupt, or the CLI's resume message is lost to a traceback.
+    # the renderer must hand Dr.Jit's wrapped Ctrl-C back as KeyboardInterrupt, or the CLI's
+    # resume message is lost to a traceback
     import mitsuba as mi
+    from conftest import interrupted_inside_drjit
 
     renderer = biolab.RetinaRenderer("foveation", [biolab.Eye(side="left")], spp=1)
-
-    def interrupted(*args, **kwargs):
-        try:
-            try:
-                raise KeyboardInterrupt
-            except KeyboardInterrupt as exc:
-                raise RuntimeError("drjit.CustomOp.add_input(): error encountered") from exc
-        except RuntimeError as exc:
-            raise RuntimeError("drjit.custom(): error while performing a custom operation") from exc
-
-    monkeypatch.setattr(mi, "render", interrupted)
+    monkeypatch.setattr(mi, "render", interrupted_inside_drjit)
     with pytest.raises(KeyboardInterrupt):
         renderer.render(seed=0)
 

@@ -187,6 +187,8 @@ def external_view(scene, eyes=None, *, size=PICTURE["size"], spp: int = PICTURE[
     """
     import mitsuba as mi
 
+    from ..render.renderer import mi_render
+
     width, height = (check_range("picture", "size", s, 16, 4096, integer=True) for s in size)
     spp = check_range("picture", "spp", spp, 1, 65536, integer=True)
     model, data, gm = scene.model, scene.data, scene.meshes
@@ -217,7 +219,7 @@ def external_view(scene, eyes=None, *, size=PICTURE["size"], spp: int = PICTURE[
         "film": {"type": "hdrfilm", "width": width, "height": height, "pixel_format": "rgb"},
         "sampler": {"type": "independent", "sample_count": spp}})
     view = mi.load_dict({"type": "scene", **scene.lights, "picture": mesh})
-    return np.asarray(mi.render(view, sensor=camera, spp=spp, seed=seed), dtype=np.float32)[..., :3]
+    return np.asarray(mi_render(view, sensor=camera, spp=spp, seed=seed), dtype=np.float32)[..., :3]
 
 
 def display_image(image: np.ndarray, percentile: float = 99.0) -> np.ndarray:

@@ -161,18 +161,7 @@ class RetinaRenderer:
         width = self.retinas[0].n * (3 if self.mode == "rgb" else 1)
         if out is not None and (out.ndim != 2 or len(out) > len(self.eyes) or out.shape[1] != width):
             raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, {width})")
-        try:
-            img = mi.render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
-        except RuntimeError as exc:
-            # Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in one
-            # RuntimeError or more (one per argument being processed); hand it back as the
-            # interrupt it is, so long jobs stop cleanly.
-            cause = exc
-            while cause is not None and not isinstance(cause, KeyboardInterrupt):
-                cause = cause.__cause__
-            if cause is not None:
-                raise KeyboardInterrupt from None
-            raise
+        img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
         # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
         # Dr.Jit, and narrowed there when the caller stores float16: the same values as a numpy
         # transpose and cast, without a strided pass over the film (this saved 13% of a
@@ -215,6 +204,26 @@ class RetinaRenderer:
         o, d = dr.ravel(mi.Point3d(o), order="F"), dr.ravel(mi.Vector3d(d), order="F")
         dr.eval(o, d)
         return o.numpy().reshape(b, n, 3), d.numpy().reshape(b, n, 3)
+
+
+def mi_render(scene, **kwargs):
+    """``mi.render(scene, **kwargs)``, with a Ctrl-C raised as the :class:`KeyboardInterrupt` it is.
+
+    Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in one RuntimeError or
+    more (one per argument being processed); unwrapped, long jobs stop cleanly with their resume
+    message instead of a traceback.
+    """
+    import mitsuba as mi
+
+    try:
+        return mi.render(scene, **kwargs)
+    except RuntimeError as exc:
+        cause = exc
+        while cause is not None and not isinstance(cause, KeyboardInterrupt):
+            cause = cause.__cause__
+        if cause is not None:
+            raise KeyboardInterrupt from None
+        raise
 
 
 def _check_eyes(eyes) -> list[Eye]:
