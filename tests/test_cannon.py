@@ -316,7 +316,7 @@ def test_perfect_eyes_intercept(body):
     assert result.aim_error < 1e-3 and result.foveation_error < 3
     # the teacher executes its plan to within centimetres (0.016 m on this shot): the limb's share
     # of a miss, measured against the path the loop planned
-    assert 0 < result.path_error < 0.04
+    assert 0 < result.path_error < 0.04 and result.clearance == 0
     assert result.frames and all(f.triangulated for f in result.frames)
     with pytest.raises(BiolabError, match="neither"):
         CannonLoop(object(), None, body=body)
@@ -470,6 +470,34 @@ def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_pat
     assert head.policy.voluntary is voluntary and head.last.demand is None and head.every == loop.head_every
 
 
+def _clearance_oracle(loop, monkeypatch) -> list:
+    """After every physics step of the loop's shots, the signed distances between the ball and the
+    right arm's geoms from MuJoCo's collision detection with a margin on the fired ball (every
+    pair within it becomes a contact with its distance), on the step's own geom poses."""
+    import copy
+
+    from biolab.cannon.loop import CLEARANCE_WITHIN_M
+
+    gaps, touching, copies = [], loop.touching, {}
+
+    def recording(ball_geom):
+        if ball_geom not in copies:         # the model as the shot fired its ball
+            m = copy.deepcopy(loop.body.model)
+            m.geom_margin[ball_geom] = CLEARANCE_WITHIN_M
+            copies[ball_geom] = m, mujoco.MjData(m)
+        m, d = copies[ball_geom]
+        live = loop.body.data
+        d.geom_xpos[:], d.geom_xmat[:] = live.geom_xpos, live.geom_xmat
+        mujoco.mj_collision(m, d)
+        limb = loop.parts[[g for c in d.contact[:d.ncon] for g in c.geom if ball_geom in c.geom and g != ball_geom]]
+        dist = [c.dist for c in d.contact[:d.ncon] if ball_geom in c.geom]
+        gaps.extend(max(x, 0.0) for x, part in zip(dist, limb) if part == "right_arm")
+        return touching(ball_geom)
+
+    monkeypatch.setattr(loop, "touching", recording)
+    return gaps
+
+
 def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_path, body, monkeypatch):
     """``limbs=``: the chosen limb's activations are its voluntary DNN's (clipped to [0, 1]), its
     teacher is never asked, the configuration names the networks, and a model that is not one
@@ -505,7 +533,10 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
     monkeypatch.setattr(NetworkPolicy, "activations", recording)
     monkeypatch.setattr(muscles, "ctrl_for_activation", reaching)
     monkeypatch.setattr(loop.teachers["right_arm"], "command", lambda *a, **k: pytest.fail("the teacher was asked"))
+    oracle = _clearance_oracle(loop, monkeypatch)
     result = loop.shoot(0)        # perfect eyes send the right arm for shot 0
+    # the stand-in network misses: its limb's gap to the ball, against MuJoCo's own contacts
+    assert not result.intercepted and result.clearance == pytest.approx(min(oracle), abs=1e-6)
     assert result.limb == "right_arm" and len(calls) > 10 and all(c.shape == (len(arm_muscles),) for c in calls)
     # solved every motor_steps steps, held in between: the arm's last target is the last output, clipped
     np.testing.assert_array_equal(targets[-1], np.clip(calls[-1], 0.0, 1.0))

@@ -71,6 +71,7 @@ import mujoco
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..body.cannon import BALL_CONAFFINITY, BALL_CONTYPE
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
 from .familiar_size import FamiliarSize
@@ -120,6 +121,9 @@ YOKE_DEPTH_M = 2.5
 FOVEATED_DEG = 5.0
 #: Eye rotation (deg) that marks a saccade's onset (saccade latency).
 ONSET_DEG = 1.0
+#: The limb's clearance from the ball is measured while its end effector is this near the ball
+#: (m): farther, no part of a limb reaches it, and the distance queries would cost every step.
+CLEARANCE_WITHIN_M = 0.4
 
 
 @dataclass
@@ -167,6 +171,10 @@ class ShotResult:
     #: ``aim_error`` is how well the eyes planned it (a miss is one or the other). NaN before
     #: any plan, and in runs made before this field.
     path_error: float = float("nan")
+    #: The smallest gap (m) between the ball and the chosen limb's collision geoms during the
+    #: shot (MuJoCo's ``mj_geomDistance``; 0 once they touch): how near a miss came. NaN with no
+    #: limb sent, or the end effector never within :data:`CLEARANCE_WITHIN_M` of the ball.
+    clearance: float = float("nan")
     stages: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
 
@@ -292,6 +300,9 @@ class CannonLoop:
 
         self._forward = upright_forward(body)
         self.parts = np.asarray(body.geom_parts, dtype=object)
+        # what the ball can touch of each limb: its collision geoms, not the meshes drawn
+        hits = (m.geom_contype & BALL_CONAFFINITY) | (m.geom_conaffinity & BALL_CONTYPE)
+        self.limb_geoms = {name: np.flatnonzero((self.parts == name) & (hits > 0)) for name in LIMBS}
         self.muscles = body.muscles
         # perfect eyes have exact lines of sight: a depth cue would only add its noise
         self.size = None
@@ -491,7 +502,12 @@ class CannonLoop:
         f.effort.append(float(d.act[m.actuator_actadr[self.muscles]].mean()))
         if f.limb is not None:
             site = self.body.group(f.limb).end_effector_site
-            f.closest = min(f.closest, float(np.linalg.norm(d.site_xpos[site] - d.xpos[f.ball.body])))
+            near = float(np.linalg.norm(d.site_xpos[site] - d.xpos[f.ball.body]))
+            f.closest = min(f.closest, near)
+            if near < CLEARANCE_WITHIN_M:
+                gap = min(mujoco.mj_geomDistance(m, d, f.ball.geom, int(g), CLEARANCE_WITHIN_M, None)
+                          for g in self.limb_geoms[f.limb])
+                f.clearance = min(f.clearance, max(gap, 0.0))
 
     def _result(self, f: "_Flight", wall: float) -> ShotResult:
         m, d, shot = self.body.model, self.body.data, f.shot
@@ -516,8 +532,9 @@ class CannonLoop:
             limb=f.limb or "", plan_time=f.plan_time, aim_error=aim_error, closest=f.closest,
             saccade_latency=latency, foveation_error=float(np.median(after)),
             head_lag=float(np.mean([x.head_lag for x in f.frames])), effort=float(np.mean(f.effort)),
-            sim_time=float(d.time - f.t_launch), wall_time=wall, path_error=f.path_error, stages=dict(f.stages),
-            frames=f.frames)
+            sim_time=float(d.time - f.t_launch), wall_time=wall, path_error=f.path_error,
+            clearance=0.0 if intercepted else (f.clearance if np.isfinite(f.clearance) else np.nan),
+            stages=dict(f.stages), frames=f.frames)
 
     def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool) -> FrameLog:
         position = self.body.data.xpos[f.ball.body]
@@ -566,6 +583,7 @@ class _Flight:
     touch_time: float = np.nan
     closest: float = np.inf
     path_error: float = np.nan
+    clearance: float = np.inf
     frames: list = field(default_factory=list)
     effort: list = field(default_factory=list)
     stages: dict = field(default_factory=lambda: dict.fromkeys(STAGES, 0.0))

@@ -82,7 +82,7 @@ class CannonReport:
             "path_error_m_median": _median([s.path_error for s in r]),
             # a miss split into seeing (the plan's point off the ball) and doing (the limb off its plan)
             "missed": [{"index": s.index, "limb": s.limb, "touched": s.touched, "aim_error_m": s.aim_error,
-                        "path_error_m": s.path_error} for s in r if not s.intercepted],
+                        "path_error_m": s.path_error, "clearance_m": s.clearance} for s in r if not s.intercepted],
             "head_lag_deg_mean": float(np.mean([s.head_lag for s in r])),
             "effort_mean_activation": float(np.mean([s.effort for s in r])),
             "speed_m_s": [float(min(s.speed for s in r)), float(max(s.speed for s in r))],
