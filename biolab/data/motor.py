@@ -409,6 +409,7 @@ def _load_executor(cfg: MotorSynthConfig, body):
         return None, None
     from ..control import CoordinationPolicy, NetworkPolicy, motor_teacher
     from ..control.features import MotorFeatures
+    from ..control.policy import check_motor_model
     from ..train.model_file import load_model, trained_for
 
     path = Path(cfg.executor)
@@ -420,11 +421,7 @@ def _load_executor(cfg: MotorSynthConfig, body):
     if part not in ("voluntary", "coordination") or trained != cfg.complex:
         raise BiolabError(f"executor {path} is not a {cfg.complex} voluntary or coordination motor DNN; "
                           f"{hint} run on {cfg.complex} data")
-    features = MotorFeatures.of(body, cfg.complex)
-    inputs = features.voluntary_inputs if part == "voluntary" else features.coordination_inputs(model.pace is not None)
-    if model.in_mean.shape[0] != inputs:
-        raise BiolabError(f"executor {path} takes {model.in_mean.shape[0]} inputs, this body's {cfg.complex} "
-                          f"{part} DNN {inputs} (another body configuration?)")
+    check_motor_model(model, MotorFeatures.of(body, cfg.complex), cfg.complex, part, who=f"executor {path}")
     entry = {"model": str(path.resolve()), "sha256": store.file_sha256(path)}
     if part == "voluntary":
         return NetworkPolicy(model), entry
