@@ -14,9 +14,10 @@ depend on its weights) in the loop's int8 stack, at the vision rate, in place of
 real-time factor of at least 1.0 on 2 cores.
 
 The loop runs 2 of the paper's 20 networks. Beside it, the same process times what the other 18
-would cost per simulated second at the loop's rates: the 8 limb vision networks (10,800 → 3, raw ONV) in
-a second int8 stack (they do not share the foveation networks' front),
-and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the left arm's input
+would cost per simulated second at the loop's rates: the 8 limb vision networks (3 outputs, the
+paper's hidden layers, behind the luminance front: 3,600 inputs) in the foveation networks' int8
+stack, as the loop runs them with ``limb_vision`` (their cost is that stack's time less the two
+foveation networks' alone), and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the left arm's input
 sizes) per motor step, on one torch thread as the loop runs its own; ``projected`` adds them to
 the loop's stages.
 
@@ -85,17 +86,19 @@ def run(quick: bool = False, limbs=()) -> dict:
     sim = sum(r.sim_time for r in results)
     stages = {k: sum(r.stages[k] for r in results) / sim for k in STAGES}
 
-    # what the 18 networks the loop does not run yet would add
-    # the limb vision networks read the raw ONV, so they are a second stack beside the loop's
-    limb = QuantizedVisionStack([VisionDNN(10800, 3, seed=k) for k in range(8)], [0, 1] * 4)
+    # what the 18 networks the loop does not run by default would add; the limb vision networks
+    # as the loop runs them (biolab.cannon.Foveation's limb_vision): in the foveation networks' stack
+    limbs8 = [ScaledNet(VisionDNN(3600, 3, seed=k), torch.zeros(3600), torch.ones(3600), torch.zeros(3),
+                        torch.ones(3), front="luminance") for k in range(2, 10)]
+    ten = QuantizedVisionStack([left, right, *limbs8], [0, 1] + [0, 1] * 4)
     two = QuantizedVisionStack([left, right], [0, 1])
     x = torch.rand(2, 1, 10800)
     calls = 5 if quick else 40
     threads = torch.get_num_threads()
     torch.set_num_threads(1)           # as the loop runs its networks (biolab.cannon.Foveation)
     with torch.no_grad():
-        t2, t8 = _per_call(lambda: two(x), calls), _per_call(lambda: limb(x), calls)
-        t10 = t2 + t8
+        t2, t10 = _per_call(lambda: two(x), calls), _per_call(lambda: ten(x), calls)
+        t8 = t10 - t2
         arm = MotorFeatures.of(loop.body, "left_arm")
         motor = [(voluntary_dnn(arm.voluntary_inputs, arm.muscles), torch.rand(1, arm.voluntary_inputs))
                  for _ in range(5)] + [(reflex_dnn(arm.muscles), torch.rand(1, arm.reflex_size)) for _ in range(5)]

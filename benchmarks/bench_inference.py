@@ -13,7 +13,11 @@ interleaved in one process, medians over repeated calls:
   bytes), the five networks of an eye in one product on their shared raw ONV; its largest
   deviation from the float32 stack is reported in units of the outputs' spread;
 - ``floor``: reading the stacked float32 weights once (``torch.sum`` over them): at batch 1 every
-  weight is used once per step, so no evaluation can beat the time memory takes to deliver them.
+  weight is used once per step, so no evaluation can beat the time memory takes to deliver them;
+- ``int8 fronts``: the 10 networks as the cannon loop runs them, one
+  :class:`biolab.nets.QuantizedVisionStack` of networks that read one value per photoreceptor
+  (3,600 inputs): the 2 foveation networks behind the red-ON front, the 8 limb vision networks
+  behind :data:`LIMB_FRONT`; the raw ONVs in, each eye's fronts computed once.
 
 The bar is 5 ms per step on 2 cores. ``--threads`` sets torch's thread count (default: torch's).
 
@@ -29,21 +33,27 @@ import time
 import common
 
 BAR_MS = 5.0
+#: The limb vision networks' front in the cannon's configuration (README "Limb vision DNNs").
+LIMB_FRONT = "luminance"
 
 
-def _models(in_features: int, hidden):
+def _models(in_features: int, hidden, fronts=("raw",) * 10):
     import torch
 
     from biolab.nets import ScaledNet, VisionDNN
 
-    # Scaled as training scales them for the benchmark's U(0, 1) inputs, so the first layer sees
-    # standardised values, as it does in a trained model.
+    from biolab.nets.fronts import make_front
+
+    # Scaled as training scales them for the benchmark's U(0, 1) inputs (behind their front), so
+    # the first layer sees standardised values, as it does in a trained model.
+    sample = torch.rand(512, in_features, generator=torch.Generator().manual_seed(0))
     models = []
-    for i in range(10):
+    for i, front in enumerate(fronts):
         out = 2 if i < 2 else 3
-        net = VisionDNN(in_features, out, hidden=hidden, seed=i)
-        models.append(ScaledNet(net, torch.full((in_features,), 0.5), torch.full((in_features,), 12 ** -0.5),
-                                torch.zeros(out), torch.ones(out)).eval())
+        x = make_front(front)(sample)
+        net = VisionDNN(x.shape[1], out, hidden=hidden, seed=i)
+        models.append(ScaledNet(net, x.mean(0), torch.full((x.shape[1],), float(x.std())),
+                                torch.zeros(out), torch.ones(out), front=front).eval())
     return models
 
 
@@ -59,6 +69,8 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
     stack, stack16 = VisionStack(models), VisionStack(models, dtype=torch.bfloat16)
     which = torch.tensor([0, 1, 0, 0, 0, 0, 1, 1, 1, 1])  # each network's eye
     quantized = QuantizedVisionStack(models, which.tolist())
+    cannon_models = _models(in_features, hidden, ("red_on",) * 2 + (LIMB_FRONT,) * 8)
+    cannon = QuantizedVisionStack(cannon_models, which.tolist())
     eyes = torch.rand(2, 1, in_features)                  # the two ONVs of this step
     onvs = eyes[which]
 
@@ -68,7 +80,8 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
 
     weights = list(stack.weights)
     variants = {"loop": loop, "stack": lambda: stack(onvs), "stack bf16": lambda: stack16(onvs),
-                "int8": lambda: quantized(eyes), "floor": lambda: [w.sum() for w in weights]}
+                "int8": lambda: quantized(eyes), "floor": lambda: [w.sum() for w in weights],
+                "int8 fronts": lambda: cannon(eyes)}
     # Same results: the stack is a faithful batched evaluation of the 10 networks.
     ref, got = loop(), stack(onvs)
     max_diff = max(float((a - b).abs().max()) for a, b in zip(ref, got))
@@ -76,6 +89,9 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
     many = torch.rand(2, 256, in_features)
     exact, approx = stack(many[which]), quantized(many)
     int8_err = max(float(((a - b).abs() / a.std(0)).max()) for a, b in zip(exact, approx))
+    with torch.no_grad():
+        exact = [m(many[i]) for m, i in zip(cannon_models, which.tolist())]
+    fronts_err = max(float(((a - b).abs() / a.std(0)).max()) for a, b in zip(exact, cannon(many)))
     times = {k: [] for k in variants}
     for f in variants.values():
         f()
@@ -92,8 +108,9 @@ def run(quick: bool = False, threads: int | None = None) -> dict:
                 weights=sum(w.numel() for w in weights), weight_mb=nbytes / 2**20,
                 ms=ms, min_ms={k: min(v) for k, v in times.items()}, repeats=repeats,
                 bandwidth_gb_s=nbytes / ms["floor"] / 1e6, stack_vs_loop_max_abs_diff=max_diff,
-                int8_max_err_spread=int8_err,
-                best_ms=best, bar_ms=BAR_MS, **{"pass": best <= BAR_MS})
+                int8_max_err_spread=int8_err, fronts_max_err_spread=fronts_err, limb_front=LIMB_FRONT,
+                best_ms=best, bar_ms=BAR_MS, **{"pass": best <= BAR_MS},
+                fronts_ms=ms["int8 fronts"], fronts_pass=ms["int8 fronts"] <= BAR_MS)
 
 
 def table(res: dict) -> str:
@@ -104,14 +121,18 @@ def table(res: dict) -> str:
                               f"{res['threads']} threads; memory delivers {res['bandwidth_gb_s']:.1f} GB/s, so "
                               f"float32 weights alone take {res['ms']['floor']:.1f} ms per step; "
                               f"stack = loop within {res['stack_vs_loop_max_abs_diff']:.1e}; int8 = stack within "
-                              f"{res['int8_max_err_spread']:.3f} of each output's spread.")
+                              f"{res['int8_max_err_spread']:.3f} of each output's spread; int8 fronts (red-ON "
+                              f"foveation, {res['limb_front']} limb vision) = their float networks within "
+                              f"{res['fronts_max_err_spread']:.3f}.")
 
 
 def summary_rows(res: dict) -> list[str]:
     """Rows of ``run.py``'s summary table (benchmark | measured | bar | result)."""
-    return [f"| 10 vision DNNs, one control step, batched (best variant) | {res['best_ms']:.1f} ms "
+    return [f"| 10 vision DNNs, one control step, batched, the paper's raw ONV (best variant) | {res['best_ms']:.1f} ms "
             f"(weights alone {res['ms']['floor']:.1f} ms) | <= {res['bar_ms']} ms | "
-            f"{common.verdict(res['pass'])} |"]
+            f"{common.verdict(res['pass'])} |",
+            f"| 10 vision DNNs, one control step, as the cannon runs them (int8, 3,600-input fronts) | "
+            f"{res['fronts_ms']:.1f} ms | <= {res['bar_ms']} ms | {common.verdict(res['fronts_pass'])} |"]
 
 
 def heading(res: dict) -> str:

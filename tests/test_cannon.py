@@ -160,11 +160,47 @@ def test_tracker_jacobian_is_the_residuals_derivative():
     has_d = rng.random((n, 2)) < 0.6
     log_d = np.log(rng.uniform(1, 3, has_d.sum()))
     x = np.array([0.1, 2.0, 1.4, 0.2, -3.0, 1.0])
-    args = (dt, o, u, log_d, has_d)
-    numeric = np.stack([(tracker._residuals(x + h, *args) - tracker._residuals(x - h, *args)) / 2e-6
-                        for h in np.eye(6) * 1e-6], axis=1)
-    np.testing.assert_allclose(tracker._jacobian(x, *args), numeric, atol=1e-7)
-    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d)).shape == (n * 6, 6)
+    cues = (np.linspace(-0.2, 0.0, 4), rng.normal(0, 0.5, (4, 3)), rng.uniform(0.05, 0.5, 4))
+    for c in (None, cues):
+        args = (dt, o, u, log_d, has_d, c)
+        numeric = np.stack([(tracker._residuals(x + h, *args) - tracker._residuals(x - h, *args)) / 2e-6
+                            for h in np.eye(6) * 1e-6], axis=1)
+        np.testing.assert_allclose(tracker._jacobian(x, *args), numeric, atol=1e-7)
+    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d), None).shape == (n * 6, 6)
+    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d), cues).shape == (n * 6 + 12, 6)
+
+
+def test_tracker_weighs_position_estimates_by_their_scale():
+    """Position estimates of the ball (the limb vision DNNs' cue) join the sight lines: exact ones
+    pin a far flight's depth that 0.5° sight lines leave loose (6 noise draws); estimates scaled
+    by an error far above theirs change the prediction little; among exact ones a wild one (2 m
+    off) barely moves it."""
+    from biolab.cannon import BallTracker
+
+    g = np.array([0, 0, -9.81])
+    p0, v0 = np.array([0.0, 2.5, 1.3]), np.array([0.1, -3.0, 1.5])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
+    plain, pinned, loose, wild = [], [], [], []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        trackers = [BallTracker(g) for _ in range(4)]
+        for t in np.arange(0, 0.3, 0.02):
+            o, u = _sight(flight(t), eyes, 0.5, rng)
+            for tr in trackers:
+                tr.add(t, o, u)
+            for pinned_too in trackers[1::2]:
+                pinned_too.add_points(t, flight(t)[None], [0.01])
+            trackers[2].add_points(t, flight(t)[None] + rng.normal(0, 0.3, (1, 3)), [10.0])
+        trackers[3].add_points(0.28, flight(0.28)[None] + [2.0, 0.0, 0.0], [0.01])
+        for out, tr in zip((plain, pinned, loose, wild), trackers):
+            out.append(np.linalg.norm(tr.predict([0.7])[0] - flight(0.7)))
+    plain, pinned, loose, wild = map(np.array, (plain, pinned, loose, wild))
+    assert np.median(pinned) < 0.2 * np.median(plain) and np.median(pinned) < 0.02, (pinned, plain)
+    assert np.all(np.abs(loose - plain) < 0.05 + 0.2 * plain), (loose, plain)
+    assert np.all(wild < pinned + 0.01), (wild, pinned)
+    with pytest.raises(BiolabError, match="positive scales"):
+        BallTracker(g).add_points(0.0, [[0.0, 1.0, 1.0]], [0.0])
 
 
 def test_familiar_size_measures_the_distance_of_a_rendered_ball(body):
@@ -547,3 +583,77 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
         CannonLoop(None, None, body=body, limbs=[coordination])
     with pytest.raises(BiolabError, match="at most one voluntary DNN per limb.*a second right_arm"):
         CannonLoop(None, None, body=body, limbs=[arm, arm])
+
+
+def _limb_vision_models(foveation, limbs=("right_arm", "left_leg"), front="luminance", hidden=(16, 8)):
+    """Untrained limb vision networks of the foveation networks' retina (the tests need their
+    outputs' path, not their accuracy), with what training records: eye, complex, validation MSE."""
+    import torch
+
+    from biolab.nets import ScaledNet, VisionDNN
+
+    attrs = foveation.meta["dataset_attrs"]
+    layout = {"name": attrs["layout"], "params": attrs["layout_params"], "seed": attrs["seeds"]["retina"]}
+    features = foveation.net.config["in_features"]
+    models = []
+    for k, (complex, eye) in enumerate((c, e) for c in limbs for e in ("left", "right")):
+        net = VisionDNN(features, 3, hidden=list(hidden), seed=k)
+        model = ScaledNet(net, torch.full((features,), 0.05), torch.full((features,), 0.05), torch.zeros(3),
+                          torch.full((3,), 0.1), front=front).eval()
+        model.meta = {"eye": eye, "best": {"val_mse": 0.01 * (k + 1)},
+                      "dataset_attrs": {"format": "biolab.limb/1", "complex": complex, "layout": layout}}
+        models.append(model)
+    return models
+
+
+def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, tiny_models, monkeypatch):
+    """``limb_vision=``: the limb vision networks (another front) run in the foveation networks'
+    int8 stack and give each limb's discrepancy as their own stack does, within the rounding;
+    the configuration names them; the tracker takes a limb's estimate (end effector minus it,
+    scaled by the networks' validation error) only while the ball it predicts is near that
+    end effector; perfect eyes, another retina and other hidden widths are refused."""
+    from types import SimpleNamespace
+
+    from biolab.cannon import CannonLoop, Foveation
+    from biolab.cannon.loop import LIMB_VISION_RANGE_M
+    from biolab.eval import LimbVision
+    from biolab.train import load_model
+
+    left, right = (load_model(p) for p in tiny_models)
+    vision = LimbVision(_limb_vision_models(left))
+    loop = CannonLoop(left, right, seed=2, body=body, vision_hz=25, limb_vision=vision)
+    assert loop.config["limb_vision"] == ["left_leg (left)", "left_leg (right)", "right_arm (left)", "right_arm (right)"]
+    assert loop.limb_scales == pytest.approx({"right_arm": np.mean(np.sqrt([0.01, 0.02])),
+                                              "left_leg": np.mean(np.sqrt([0.03, 0.04]))})
+    seen, see = [], loop.foveation.see
+    monkeypatch.setattr(loop.foveation, "see", lambda onv: seen.append((onv, see(onv))) or seen[-1][1])
+    result = loop.shoot(0)
+    assert len(seen) == len(result.frames) > 5
+    stacked = np.array([[out[1][c] for c in ("right_arm", "left_leg")] for _, out in seen])
+    alone = np.array([[vision.estimate(onv[0], onv[1])[c] for c in ("right_arm", "left_leg")] for onv, _ in seen])
+    spread = alone.std(axis=0)
+    assert (spread > 0).all() and np.abs(stacked - alone).max(axis=0).max() < 0.1 * spread.min()
+    # the foveation networks' outputs are what they are without the limb vision networks beside them
+    plain = Foveation(left, right)
+    np.testing.assert_allclose([out[0] for _, out in seen], [plain(onv) for onv, _ in seen], rtol=0, atol=1e-5)
+    # the gate: the hand's estimate is taken with the ball predicted 10 cm from it, the foot's is not
+    loop.ready()
+    d = body.data
+    hand = d.site_xpos[body.group("right_arm").end_effector_site].copy()
+    tracker = SimpleNamespace(ready=True, predict=lambda times: (hand + [0.1, 0.0, 0.0])[None])
+    flight = SimpleNamespace(tracker=tracker, ball=body.cannon.balls[0])
+    estimate = {"right_arm": np.array([0.02, -0.01, 0.0]), "left_leg": np.array([0.0, 0.0, 0.3])}
+    points, scales, errors = loop._limb_cues(flight, 0.0, estimate)
+    np.testing.assert_allclose(points, [hand - estimate["right_arm"]])
+    assert scales.tolist() == [loop.limb_scales["right_arm"]] and len(errors) == 1
+    foot = d.site_xpos[body.group("left_leg").end_effector_site]
+    assert np.linalg.norm(foot - hand) > LIMB_VISION_RANGE_M + 0.1
+    assert loop._limb_cues(SimpleNamespace(tracker=SimpleNamespace(ready=False), ball=None), 0.0, estimate)[0] is None
+    with pytest.raises(BiolabError, match="not perfect eyes"):
+        CannonLoop(None, None, body=body, limb_vision=vision)
+    other = _limb_vision_models(left, limbs=("right_arm",))
+    other[0].meta["dataset_attrs"]["layout"] = {"name": "noisy_log_polar", "params": {}, "seed": 0}
+    with pytest.raises(BiolabError, match="another retina"):
+        CannonLoop(left, right, body=body, limb_vision=LimbVision(other))
+    with pytest.raises(BiolabError, match=r"hidden layers \[16\] are not the foveation networks' \[16, 8\]"):
+        CannonLoop(left, right, body=body, limb_vision=LimbVision(_limb_vision_models(left, hidden=(16,))))

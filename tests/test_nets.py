@@ -6,8 +6,9 @@ import pytest
 import torch
 
 from biolab import BiolabError
-from biolab.nets import (ACTIVATIONS, INITIALISERS, QuantizedVisionStack, ScaledNet, VisionDNN, foveation_dnn,
+from biolab.nets import (ACTIVATIONS, INITIALISERS, QuantizedVisionStack, ScaledNet, VisionDNN, VisionStack, foveation_dnn,
                          limb_vision_dnn)
+from biolab.nets.fronts import make_front
 
 
 def test_paper_parameter_counts():
@@ -95,6 +96,31 @@ def test_quantized_stack_matches_each_network_on_its_own_input(features, hidden)
         assert ((g - other).abs() / spread).max() > 0.5                  # each reads its own input
 
 
+def test_quantized_stack_runs_networks_of_other_fronts_and_input_sizes_together():
+    """The cannon's mix: red-ON foveation networks beside luminance and raw-ONV ones, one product
+    per (eye, front) group, each output its own network's within the int8 rounding."""
+    features = 3 * 40
+    models = _scaled_models(40, (16, 8), (2, 2)) + _scaled_models(40, (16, 8), (3, 3)) + _scaled_models(features, (16, 8), (3,))
+    for m, front in zip(models, ("red_on", "red_on", "luminance", "luminance", "raw")):
+        m.front = make_front(front)
+    inputs = [0, 1, 0, 1, 1]
+    q = QuantizedVisionStack(models, inputs)
+    assert q.group_keys == [(0, "red_on"), (1, "red_on"), (0, "luminance"), (1, "luminance"), (1, "raw")]
+    x = torch.rand(2, 256, features, generator=torch.Generator().manual_seed(2))
+    for m, i, g in zip(models, inputs, q(x)):
+        with torch.no_grad():
+            exact = m(x[i])
+            other = m(x[1 - i])
+        err = (g - exact) / exact.std(0)
+        # the fronts' outputs are not the U(0, 1) the scaling assumes: rounding costs 1-2% here
+        assert float(err.pow(2).mean().sqrt()) < 0.03 and float(err.abs().max()) < 0.15
+        assert ((g - other).abs() / exact.std(0)).max() > 0.5            # each reads its own eye
+    with pytest.raises(BiolabError, match="same hidden widths"):
+        QuantizedVisionStack(models[:1] + _scaled_models(40, (16,), (3,)), [0, 1])
+    with pytest.raises(BiolabError, match="same input front.*mixed fronts"):
+        VisionStack(models[:3])
+
+
 def test_quantized_stack_refuses_bad_inputs():
     models = _scaled_models(40, (8,), (2, 3))
     with pytest.raises(BiolabError, match="one input index"):
@@ -120,6 +146,15 @@ def test_red_on_front_is_the_rectified_red_opponent_of_a_channel_major_onv():
         front.out_features(10)
     with pytest.raises(BiolabError, match="unknown input front 'blue'"):
         make_front("blue")
+    # luminance: Rec. 709 weights of each photoreceptor's linear RGB (white 1 is 1); sees the
+    # green and blue arms the red-ON channel is blind to
+    lum = make_front("luminance")
+    arms = torch.tensor([[1.0, 1.0, 1.0], [0.15, 0.70, 0.20], [0.15, 0.35, 0.85]]).T.reshape(1, 9)
+    assert lum(arms)[0].tolist() == pytest.approx([1.0, 0.2126 * 0.15 + 0.7152 * 0.70 + 0.0722 * 0.20,
+                                                   0.2126 * 0.15 + 0.7152 * 0.35 + 0.0722 * 0.85])
+    assert front(arms)[0, 1:].tolist() == [0.0, 0.0] and lum.out_features(9) == 3
+    with pytest.raises(BiolabError, match="the luminance front needs an RGB ONV"):
+        lum.out_features(10)
 
 
 def test_label_knee_compresses_far_labels_and_inverts_exactly():

@@ -10,17 +10,20 @@ DEFAULT_VIDEO = (0,)
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None, limbs=()):
+               neck=None, limbs=(), limb_vision=()):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
     ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
     controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``); ``limbs``: limb voluntary DNNs'
-    model files, each in place of its limb's teacher (its ``limbs``). Returns the
+    model files, each in place of its limb's teacher (its ``limbs``); ``limb_vision``: limb vision
+    DNNs' model files (``biolab train limb --front red_on``), run with the foveation networks and
+    fused into the ball's tracking (its ``limb_vision``). Returns the
     :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
+    from ..eval import LimbVision
     from ..train import load_model
     from .loop import DEFAULTS, CannonLoop, check_models
     from .models import default_models
@@ -31,14 +34,15 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     # the motor models first: a wrong path is refused before the default eyes are made
     neck_model = None if neck is None else load_model(neck)
     limb_models = [load_model(path) for path in limbs]
+    vision = LimbVision([load_model(path) for path in limb_vision]) if limb_vision else None
     if left is None:
         left, right = default_models(scale, progress=progress)
     models = [load_model(left), load_model(right)]
     check_models(*models)
     loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8, familiar_size=familiar_size,
                       vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
-                      limbs=limb_models)
-    files = (left, right, *(() if neck is None else (neck,)), *limbs)
+                      limbs=limb_models, limb_vision=vision)
+    files = (left, right, *(() if neck is None else (neck,)), *limbs, *limb_vision)
     return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files)
 
 
@@ -55,7 +59,7 @@ def cmd_run_cannon(args) -> None:
         report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
                             scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
-                            limbs=args.limb or ())
+                            limbs=args.limb or (), limb_vision=args.limb_vision or ())
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -92,4 +96,7 @@ def add_commands(sub) -> None:
     p.add_argument("--limb", metavar="MODEL", action="append",
                    help="a limb voluntary DNN (voluntary/model.pt of `biolab train motor --voluntary-objective` on a "
                         "limb's data) in place of that limb's teacher; once per limb")
+    p.add_argument("--limb-vision", metavar="MODEL", action="append",
+                   help="a limb vision DNN (model.pt of `biolab train limb --front red_on`), run with the foveation "
+                        "networks; its estimate of the ball joins the tracker; once per limb and eye")
     p.set_defaults(func=cmd_run_cannon)

@@ -12,10 +12,14 @@ below the balls). The cannon fires shot ``k``
 
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
-2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`);
-3. the two lines of sight through the networks' ball directions, and each eye's distance to
-   the ball from the size of its image (:mod:`biolab.cannon.familiar_size`), go to the ballistic
-   tracker, which refits the flight to all frames (:mod:`biolab.cannon.perception`);
+2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`),
+   and the limb vision DNNs, when given (``limb_vision``), in the same int8 stack, into each
+   limb's discrepancy to the foveated ball;
+3. the two lines of sight through the networks' ball directions, each eye's distance to the
+   ball from the size of its image (:mod:`biolab.cannon.familiar_size`), and each limb's end
+   effector minus its estimated discrepancy while the ball is near that limb
+   (:data:`LIMB_VISION_RANGE_M`), go to the ballistic tracker, which refits the flight to all
+   frames, each cue weighed by its precision (:mod:`biolab.cannon.perception`);
    when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
    other, at the ball's distance the tracker predicts for now once it is ready (before, the
    last triangulated depth, or :data:`YOKE_DEPTH_M` before any: a lost eye's line of sight
@@ -124,13 +128,17 @@ ONSET_DEG = 1.0
 #: The limb's clearance from the ball is measured while its end effector is this near the ball
 #: (m): farther, no part of a limb reaches it, and the distance queries would cost every step.
 CLEARANCE_WITHIN_M = 0.4
+#: A limb vision DNN's estimate joins the tracker only while the ball the tracker predicts for now
+#: is this near that limb's end effector (m): the networks were trained on discrepancies up to
+#: about this size (95th percentile of their labels, 49.7 cm), and farther they extrapolate.
+LIMB_VISION_RANGE_M = 0.5
 
 
 @dataclass
 class FrameLog:
     """One vision frame of a shot: time (s since launch), each eye's foveation error, gaze (θ, φ)
     and the networks' rotation (deg), head lag (deg), whether the triangulation counted, the
-    chosen limb."""
+    chosen limb, the tracker's error and its limb vision cues' (m)."""
 
     shot: int
     time: float
@@ -143,6 +151,10 @@ class FrameLog:
     head_lag: float
     triangulated: bool
     limb: str
+    #: The tracker's error (m) of the ball's position now, after this frame (NaN before it is ready).
+    track_error: float = float("nan")
+    #: Each limb vision estimate of the ball the tracker took this frame: its error (m).
+    limb_cue_errors: tuple = ()
 
 
 @dataclass
@@ -233,6 +245,14 @@ class CannonLoop:
         teacher (the plan and the limb's state in, desired activations out, every
         ``motor_steps`` steps as the teacher's solve; no dynamics computed online). The limbs
         without one keep the teacher.
+    limb_vision:
+        A :class:`biolab.eval.LimbVision` (limb vision DNNs of any limbs and eyes, with the
+        foveation networks' front and retina), run in the foveation networks' stack every frame.
+        Each limb's estimated discrepancy (end effector − ball, the mean of its eyes' networks)
+        gives the tracker one more estimate of where the ball is, the end effector (known from
+        the body's own pose) minus it, weighed by the networks' validation error, while the ball
+        the tracker predicts is within :data:`LIMB_VISION_RANGE_M` of that end effector. Needs
+        the networks' eyes.
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -242,7 +262,7 @@ class CannonLoop:
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
                  familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, limbs=(),
-                 body=None):
+                 limb_vision=None, body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import MotorFeatures, NetworkPolicy, Teacher
@@ -278,7 +298,12 @@ class CannonLoop:
             self.limb_models[name] = LimbNetwork(NetworkPolicy(model), features)
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
-        self.foveation = OracleFoveation(body) if left is None else Foveation(left, right, int8=int8)
+        if limb_vision is not None and left is None:
+            raise BiolabError("cannon: the limb vision networks run with the foveation networks (their stack); "
+                              "give both eyes' foveation models, not perfect eyes")
+        self.foveation = (OracleFoveation(body) if left is None
+                          else Foveation(left, right, int8=int8, limb_vision=limb_vision))
+        self.limb_scales = {} if limb_vision is None else limb_vision.rms_error()
         self.eye_params = eye_params(left)
         self.fovea = fovea_mask(body.eyes(**self.eye_params))
         self.tone = body.neck_tone()
@@ -322,7 +347,9 @@ class CannonLoop:
                 "familiar_size": self.size is not None,
                 # only when set: runs of the teacher's neck made before the option still resume
                 **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"}),
-                **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {})}
+                **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {}),
+                **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys)}
+                   if self.foveation.limb_vision is not None else {})}
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -407,14 +434,15 @@ class CannonLoop:
         tac = clock()
         onv = self.scene.renderer(eyes, self.spp).render(seed=int(f.rng.integers(2**31))).onv
         toc = clock()
-        delta = self.foveation(onv)
+        delta, seen = self.foveation.see(onv)
         f.stages["vision_dnns"] += clock() - toc
         f.stages["bridge"] += tac - tic
         f.stages["render"] += toc - tac
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
         distances = None if self.size is None else self.size(onv, directions, delta)
-        hit = f.tracker.add(t, origins, directions, distances)
+        points, scales, cue_errors = self._limb_cues(f, t, seen)
+        hit = f.tracker.add(t, origins, directions, distances, points, scales)
         networks = delta                  # what the networks said, for the frame log
         if hit is not None:
             f.depth = float(np.linalg.norm(hit[0] - origins.mean(axis=0)))
@@ -455,10 +483,30 @@ class CannonLoop:
                                          velocity=start[1], acceleration=start[2])
                     f.path_t0 = t
                 f.aim = p
-        f.frames.append(self._log(f, t, eyes, networks, hit is not None))
+        f.frames.append(self._log(f, t, eyes, networks, hit is not None, cue_errors))
         f.stages["tracking"] += clock() - tic
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
+
+    def _limb_cues(self, f: "_Flight", t: float, seen: dict):
+        """The limb vision DNNs' estimates of where the ball is now (``seen``: each limb's
+        discrepancy), those the tracker takes (the class docstring's ``limb_vision``): points
+        (k, 3), their scales (k,) and their errors against the ball's true position (logged,
+        never used). ``(None, None, ())`` when there are none."""
+        if not seen or not f.tracker.ready:
+            return None, None, ()
+        d = self.body.data
+        now = f.tracker.predict([t])[0]
+        points, scales = [], []
+        for name, discrepancy in seen.items():
+            effector = d.site_xpos[self.body.group(name).end_effector_site]
+            if np.linalg.norm(effector - now) < LIMB_VISION_RANGE_M:
+                points.append(effector - discrepancy)
+                scales.append(self.limb_scales[name])
+        if not points:
+            return None, None, ()
+        truth = d.xpos[f.ball.body]
+        return np.array(points), np.array(scales), tuple(round(float(np.linalg.norm(p - truth)), 4) for p in points)
 
     def _head_gaze(self, directions: np.ndarray) -> np.ndarray:
         """The neck's gaze: the mean of both eyes' ball directions, clipped to the neck's range."""
@@ -536,15 +584,17 @@ class CannonLoop:
             clearance=0.0 if intercepted else (f.clearance if np.isfinite(f.clearance) else np.nan),
             stages=dict(f.stages), frames=f.frames)
 
-    def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool) -> FrameLog:
+    def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool, cue_errors=()) -> FrameLog:
         position = self.body.data.xpos[f.ball.body]
+        track = float(np.linalg.norm(f.tracker.predict([t])[0] - position)) if f.tracker.ready else np.nan
         origins, gazes = sight_lines(eyes, np.zeros((2, 2)))     # the lines of sight now
         errors = [_angle(g, position - o) for o, g in zip(origins, gazes)]
         lag = _angle(self.body.head_pose()[:3, 2], gazes[0] + gazes[1])
         return FrameLog(f.shot.index, float(t), errors[0], errors[1],
                         (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),
                         tuple(round(float(v), 3) for v in delta[0]),
-                        tuple(round(float(v), 3) for v in delta[1]), lag, bool(triangulated), f.limb or "")
+                        tuple(round(float(v), 3) for v in delta[1]), lag, bool(triangulated), f.limb or "",
+                        track, tuple(cue_errors))
 
 
 class LimbNetwork(NamedTuple):

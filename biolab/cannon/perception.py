@@ -17,7 +17,9 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
 * **Where it will be** (:class:`BallTracker`): the drag-free parabola (gravity known) whose
   directions from both eyes best match all frames' lines of sight, and whose distances match the
   familiar-size cue's (:mod:`biolab.cannon.familiar_size`: the ball's known size against the solid
-  angle of its image), a robust least squares started from the triangulated points.
+  angle of its image), and whose positions match the limb vision DNNs' (a limb's end effector,
+  known from the body's pose, minus the discrepancy its networks see), a robust least squares
+  started from the triangulated points.
 """
 
 from __future__ import annotations
@@ -46,7 +48,8 @@ LOST_RED_SHARE = 0.2
 
 
 class Foveation:
-    """Both eyes' foveation networks, run together every vision frame.
+    """Both eyes' foveation networks, and the limb vision networks when given, run together every
+    vision frame.
 
     Parameters
     ----------
@@ -54,17 +57,29 @@ class Foveation:
         Loaded foveation models (:func:`biolab.train.load_model`: raw ONVs → (Δθ, Δφ) degrees).
     int8:
         Run them through :class:`biolab.nets.QuantizedVisionStack` (the control step's fast path,
-        one int8 product per eye); ``False``: a float32 :class:`biolab.nets.VisionStack`.
+        one int8 product per eye and front); ``False``: float32 :class:`biolab.nets.VisionStack` objects.
+    limb_vision:
+        A :class:`biolab.eval.LimbVision` (the limb vision DNNs of any limbs and eyes), run in the
+        same int8 stack: the paper's 10 vision DNNs of a control step in one stack. They must
+        have the foveation networks' hidden widths and retina (their front may differ).
     """
 
-    def __init__(self, left, right, int8: bool = True):
+    def __init__(self, left, right, int8: bool = True, limb_vision=None):
         from ..nets import QuantizedVisionStack, VisionStack
 
         self.int8 = bool(int8)
-        self.stack = QuantizedVisionStack([left, right], [0, 1]) if int8 else VisionStack([left, right])
+        self.limb_vision = limb_vision
+        models, inputs = [left, right], [0, 1]
+        if limb_vision is not None:
+            _check_shared(left, limb_vision.models)
+            if self.int8:
+                models, inputs = models + list(limb_vision.models), inputs + list(limb_vision.inputs)
+        self.stack = QuantizedVisionStack(models, inputs) if self.int8 else VisionStack(models)
 
-    def __call__(self, onv: np.ndarray) -> np.ndarray:
-        """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees.
+    def see(self, onv: np.ndarray) -> tuple[np.ndarray, dict]:
+        """(2, F) raw ONVs (left, right) → the (2, 2) per-eye (Δθ, Δφ) degrees, and each limb's
+        estimated discrepancy ``{limb: (3,)}`` (end effector − foveated ball, m; the mean of its
+        eyes' networks; empty without limb vision networks).
 
         The product runs on one torch thread: right after a render, Dr.Jit's worker threads
         still hold the cores, and a second torch thread waits for them (on 2 cores, 41 ms a
@@ -79,10 +94,19 @@ class Foveation:
         torch.set_num_threads(1)
         try:
             with torch.no_grad():
-                out = self.stack(torch.from_numpy(np.ascontiguousarray(onv[:, None, :])))
+                x = torch.from_numpy(np.ascontiguousarray(onv[:, None, :]))
+                out = self.stack(x)
+                if self.limb_vision is not None and not self.int8:
+                    out = out + self.limb_vision.stack(x[self.limb_vision.inputs])
         finally:
             torch.set_num_threads(threads)
-        return np.stack([o[0].numpy() for o in out]).astype(float)
+        out = [o[0].numpy().astype(float) for o in out]
+        limbs = {} if self.limb_vision is None else self.limb_vision.discrepancies(out[2:])
+        return np.stack(out[:2]), limbs
+
+    def __call__(self, onv: np.ndarray) -> np.ndarray:
+        """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees (:meth:`see`'s first part)."""
+        return self.see(onv)[0]
 
     @staticmethod
     def command_eyes(body, delta: np.ndarray) -> np.ndarray:
@@ -114,9 +138,14 @@ class OracleFoveation:
     """
 
     int8 = False
+    limb_vision = None
 
     def __init__(self, body):
         self.body = body
+
+    def see(self, onv: np.ndarray) -> tuple[np.ndarray, dict]:
+        """:meth:`Foveation.see`'s call: the exact rotations, and no limb vision."""
+        return self(onv), {}
 
     def __call__(self, onv: np.ndarray) -> np.ndarray:
         m, d = self.body.model, self.body.data
@@ -129,6 +158,29 @@ class OracleFoveation:
             theta, phi = eye.angles_to(target)
             out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
         return out
+
+
+def _check_shared(foveation, limb_models) -> None:
+    """Refuse, in one line, limb vision networks that cannot run beside the foveation networks:
+    another retina (the ONVs would not be theirs), or other hidden widths (one stack)."""
+    def retina(m):
+        attrs = (getattr(m, "meta", None) or {}).get("dataset_attrs", {})
+        layout = attrs.get("layout")
+        if isinstance(layout, dict):        # the limb data's attrs: {"name", "params", "seed"}
+            return layout.get("name"), layout.get("params") or {}, layout.get("seed")
+        return layout, attrs.get("layout_params") or {}, attrs.get("seeds", {}).get("retina")
+
+    for m in limb_models:
+        eye, complex = m.meta.get("eye"), m.meta.get("dataset_attrs", {}).get("complex")
+        if retina(m) != retina(foveation):
+            raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network saw another retina "
+                              f"({retina(m)}) than the foveation networks ({retina(foveation)}); synthesize its "
+                              "data with the same layout and retina seed")
+        hidden = list(m.net.config["hidden"])
+        if hidden != list(foveation.net.config["hidden"]):
+            raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network's hidden layers {hidden} are "
+                              f"not the foveation networks' {list(foveation.net.config['hidden'])}; one stack runs "
+                              "them all: train it with `biolab train limb` and the same --net hidden=")
 
 
 def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -281,14 +333,19 @@ class BallTracker:
         self.origins: list[np.ndarray] = []
         self.directions: list[np.ndarray] = []
         self.distances: list[np.ndarray] = []
+        self.cue_times: list[float] = []
+        self.cue_points: list[np.ndarray] = []
+        self.cue_scales: list[float] = []
         self._fit = None
         self._start = None
         self._cov = None
 
     def add(self, time: float, origins: np.ndarray, directions: np.ndarray,
-            distances=None) -> tuple[np.ndarray, float] | None:
-        """Both eyes' lines of sight at ``time``: world origins and unit directions (2, 3), and
-        optionally each eye's distance to the ball (2,) m, NaN where an eye has none.
+            distances=None, points=None, scales=None) -> tuple[np.ndarray, float] | None:
+        """Both eyes' lines of sight at ``time``: world origins and unit directions (2, 3);
+        optionally each eye's distance to the ball (2,) m, NaN where an eye has none; and
+        optionally ``points`` (k, 3), estimates of where the ball is now (m, world; the limb
+        vision DNNs' :meth:`add_points`), each with its expected error per axis ``scales`` (k,) m.
 
         Returns the frame's :func:`triangulate` result (None when the eyes disagree).
         """
@@ -296,6 +353,8 @@ class BallTracker:
         distances = np.full(2, np.nan) if distances is None else np.asarray(distances, float)
         if distances.shape != (2,) or np.any(distances <= 0):
             raise BiolabError(f"ball tracker: distances must be two positive numbers (m) or NaN, got {distances}")
+        if points is not None:
+            self.add_points(time, points, scales)
         self.sight_times.append(float(time))
         self.origins.append(origins)
         self.directions.append(directions)
@@ -308,6 +367,22 @@ class BallTracker:
             self.weights.append(distance ** -4)
         self._fit = None
         return hit
+
+    def add_points(self, time: float, points, scales) -> None:
+        """Estimates of the ball's position at ``time``, ``points`` (k, 3) m, each weighed by its
+        expected error per axis ``scales`` (k,) m: an error of one scale counts like a
+        sight-line error of :data:`ANGLE_SCALE_DEG` (the robust loss discounts estimates far off
+        the flight). The cannon loop gives here each limb's end effector minus its limb vision
+        DNNs' discrepancy (:class:`biolab.eval.LimbVision`), the paper's visual estimate of where the
+        ball is relative to the limb."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        scales = np.broadcast_to(np.asarray(scales, float), (len(points),))
+        if not (np.isfinite(points).all() and np.isfinite(scales).all() and (scales > 0).all()):
+            raise BiolabError("ball tracker: points must be finite (k, 3) positions (m) with positive scales (k,) m")
+        self.cue_times.extend([float(time)] * len(points))
+        self.cue_points.extend(points)
+        self.cue_scales.extend(scales.tolist())
+        self._fit = None
 
     @property
     def ready(self) -> bool:
@@ -332,15 +407,19 @@ class BallTracker:
         return w, r, np.stack([u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0], axis=-1) / r
 
     def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
-                   log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
+                   log_d: np.ndarray, has_d: np.ndarray, cues) -> np.ndarray:
         _, r, sine = self._sight(x, dt, o, u)
-        if not has_d.any():
-            return sine.ravel()
-        size = (np.log(r[..., 0][has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)
-        return np.concatenate([sine.ravel(), size])
+        parts = [sine.ravel()]
+        if has_d.any():
+            parts.append((np.log(r[..., 0][has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE))
+        if cues is not None:
+            cue_dt, points, weight = cues
+            p = x[:3] + x[3:] * cue_dt[:, None] + 0.5 * self.gravity * cue_dt[:, None] ** 2
+            parts.append(((p - points) * weight[:, None]).ravel())
+        return np.concatenate(parts)
 
     def _jacobian(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
-                  log_d: np.ndarray, has_d: np.ndarray) -> np.ndarray:
+                  log_d: np.ndarray, has_d: np.ndarray, cues) -> np.ndarray:
         """d residuals / d (p0, v0), in closed form (finite differences cost the fit 7 residual
         evaluations per step, half of the loop's tracking time)."""
         w, r, c = self._sight(x, dt, o, u)
@@ -349,12 +428,16 @@ class BallTracker:
                          np.stack([-u1, u0, zero], -1)], -2)                           # [u]×, (n, 2, 3, 3)
         # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
         dw = (skew / r[..., None] - c[..., :, None] * w[..., None, :] / (r * r)[..., None])
-        jac = np.concatenate([dw, dw * dt[:, None, None, None]], axis=-1).reshape(-1, 6)
-        if not has_d.any():
-            return jac
-        ds = (w / (r * r))[has_d] * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)  # d log|w| / dw
-        rows = np.broadcast_to(dt[:, None], has_d.shape)[has_d]
-        return np.concatenate([jac, np.concatenate([ds, ds * rows[:, None]], axis=1)])
+        parts = [np.concatenate([dw, dw * dt[:, None, None, None]], axis=-1).reshape(-1, 6)]
+        if has_d.any():
+            ds = (w / (r * r))[has_d] * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)  # d log|w| / dw
+            rows = np.broadcast_to(dt[:, None], has_d.shape)[has_d]
+            parts.append(np.concatenate([ds, ds * rows[:, None]], axis=1))
+        if cues is not None:
+            cue_dt, _, weight = cues
+            eye = weight[:, None, None] * np.eye(3)                                      # (k, 3, 3)
+            parts.append(np.concatenate([eye, eye * cue_dt[:, None, None]], axis=-1).reshape(-1, 6))
+        return np.concatenate(parts)
 
     def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(t0, p0, v0): position and velocity at the latest frame's time t0."""
@@ -373,9 +456,12 @@ class BallTracker:
             dt = np.array(self.sight_times) - t0
             distances = np.array(self.distances)
             has_d = np.isfinite(distances)
+            cues = None if not self.cue_times else (
+                np.array(self.cue_times) - t0, np.array(self.cue_points),
+                np.sin(np.radians(ANGLE_SCALE_DEG)) / np.array(self.cue_scales))
             res = least_squares(self._residuals, x0, jac=self._jacobian,
                                 args=(dt, np.array(self.origins), np.array(self.directions),
-                                      np.log(distances[has_d]), has_d),
+                                      np.log(distances[has_d]), has_d, cues),
                                 loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
             ok = np.all(np.isfinite(res.x))
             x = res.x if ok else x0

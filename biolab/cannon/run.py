@@ -83,6 +83,9 @@ class CannonReport:
             # a miss split into seeing (the plan's point off the ball) and doing (the limb off its plan)
             "missed": [{"index": s.index, "limb": s.limb, "touched": s.touched, "aim_error_m": s.aim_error,
                         "path_error_m": s.path_error, "clearance_m": s.clearance} for s in r if not s.intercepted],
+            # the tracker's error of the ball now, over the frames where it is ready
+            "track_error_m_median": _median([f.track_error for s in r for f in s.frames]),
+            **_limb_vision(r),
             "head_lag_deg_mean": float(np.mean([s.head_lag for s in r])),
             "effort_mean_activation": float(np.mean([s.effort for s in r])),
             "speed_m_s": [float(min(s.speed for s in r)), float(max(s.speed for s in r))],
@@ -236,8 +239,8 @@ def _read_shots(out: Path) -> list[ShotResult]:
             row = json.loads(line)
         except json.JSONDecodeError:      # a line cut by a kill: that shot is fired again
             break
-        pairs = ("gaze_left", "gaze_right", "delta_left", "delta_right")
-        frames = [FrameLog(**{**f, **{k: tuple(f[k]) for k in pairs}}) for f in row.pop("frames")]
+        tuples = ("gaze_left", "gaze_right", "delta_left", "delta_right", "limb_cue_errors")
+        frames = [FrameLog(**{**f, **{k: tuple(f[k]) for k in tuples if k in f}}) for f in row.pop("frames")]
         results.append(ShotResult(**row, frames=frames))
     # keep only the contiguous run of shots from 0 (what a resume continues)
     kept = []
@@ -246,6 +249,18 @@ def _read_shots(out: Path) -> list[ShotResult]:
             break
         kept.append(r)
     return kept
+
+
+def _limb_vision(results) -> dict:
+    """What the limb vision DNNs gave the tracker: how many estimates, their error (m), and the
+    tracker's own error at those frames (what they were fused into); {} without any."""
+    frames = [f for s in results for f in s.frames if f.limb_cue_errors]
+    if not frames:
+        return {}
+    errors = np.concatenate([f.limb_cue_errors for f in frames])
+    return {"limb_vision_cues": int(len(errors)), "limb_vision_error_m_median": float(np.median(errors)),
+            "limb_vision_error_m_p95": float(np.percentile(errors, 95)),
+            "limb_vision_track_error_m_median": _median([f.track_error for f in frames])}
 
 
 def _write_csv(path: Path, rows: list[dict]) -> None:

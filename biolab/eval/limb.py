@@ -18,6 +18,7 @@ eye, their mean, and a baseline that sees nothing (the training labels' mean).
 from __future__ import annotations
 
 import json
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -60,8 +61,6 @@ class LimbVision:
     """
 
     def __init__(self, models):
-        from ..nets import VisionStack
-
         items = list(models.items()) if isinstance(models, dict) else [
             ((m.meta.get("eye"), _complex_of(m)), m) for m in models]
         if not items:
@@ -74,8 +73,15 @@ class LimbVision:
                 raise BiolabError(f"two {eye}-eye models for the {complex}; give one per eye and complex")
             self.keys.append((eye, complex))
         self.models = [m for _, m in items]
-        self.stack = VisionStack(self.models)
-        self._eye_index = np.array([0 if eye == "left" else 1 for eye, _ in self.keys])
+        self.inputs = [0 if eye == "left" else 1 for eye, _ in self.keys]
+
+    @cached_property
+    def stack(self):
+        """The networks as one :class:`biolab.nets.VisionStack`, made on first use (a loop that
+        runs them in its own stack never makes it)."""
+        from ..nets import VisionStack
+
+        return VisionStack(self.models)
 
     @classmethod
     def load(cls, paths, device: str = "cpu") -> "LimbVision":
@@ -88,6 +94,26 @@ class LimbVision:
     def complexes(self) -> tuple[str, ...]:
         """The complexes estimated, in the order first given."""
         return tuple(dict.fromkeys(c for _, c in self.keys))
+
+    def rms_error(self) -> dict:
+        """Each complex's expected error per axis (m): the root of its networks' best validation
+        MSE (the mean over its eyes; a model trained before the MSE was recorded has none)."""
+        out = {}
+        for (eye, complex), model in zip(self.keys, self.models):
+            mse = (model.meta.get("best") or {}).get("val_mse")
+            if mse is None or not np.isfinite(mse):
+                raise BiolabError(f"the {eye}-eye {complex} limb vision model records no validation MSE; "
+                                  "retrain it with `biolab train limb`")
+            out.setdefault(complex, []).append(float(np.sqrt(mse)))
+        return {c: float(np.mean(v)) for c, v in out.items()}
+
+    def by_complex(self, outputs) -> dict:
+        """The networks' outputs, one per model in :attr:`models` order, as ``{complex: {eye: output}}``
+        (for a stack that runs these networks beside others, as the cannon loop's does)."""
+        result = {}
+        for (eye, complex), o in zip(self.keys, outputs):
+            result.setdefault(complex, {})[eye] = o
+        return result
 
     def estimate_eyes(self, onv_left, onv_right) -> dict:
         """Each network's estimate: ``{complex: {eye: (3,) or (B, 3)}}`` metres.
@@ -111,25 +137,30 @@ class LimbVision:
                 raise BiolabError(f"LimbVision: {name} must be finite ONVs (F,) or (B, F); got shape {a.shape}")
             single = a.ndim == 1 if single is None else single
             onvs.append(np.atleast_2d(a))
-        for e, (eye, complex) in zip(self._eye_index, self.keys):
+        for e, (eye, complex) in zip(self.inputs, self.keys):
             if onvs[e] is None:
                 raise BiolabError(f"LimbVision: the {eye}-eye {complex} network needs onv_{eye}")
-        x = torch.from_numpy(np.stack([onvs[e] for e in self._eye_index]))
-        out = [o.numpy().astype(float) for o in self.stack(x)]
-        result = {}
-        for (eye, complex), o in zip(self.keys, out):
-            result.setdefault(complex, {})[eye] = o[0] if single else o
-        return result
+        x = torch.from_numpy(np.stack([onvs[e] for e in self.inputs]))
+        return self.by_complex([o.numpy().astype(float)[0] if single else o.numpy().astype(float)
+                                for o in self.stack(x)])
 
     def estimate(self, onv_left, onv_right) -> dict:
         """Each complex's discrepancy estimate, the mean of its eyes' networks: ``{complex: (3,) or (B, 3)}``.
 
         End effector minus target, metres, MuJoCo world frame (as the networks were trained).
         """
-        return {c: np.mean(list(by_eye.values()), axis=0) for c, by_eye in self.estimate_eyes(onv_left, onv_right).items()}
+        return _eye_mean(self.estimate_eyes(onv_left, onv_right))
+
+    def discrepancies(self, outputs) -> dict:
+        """:meth:`estimate` from the networks' outputs (:meth:`by_complex`'s argument): ``{complex: mean}``."""
+        return _eye_mean(self.by_complex(outputs))
 
     def __repr__(self) -> str:
         return f"LimbVision({', '.join(f'{c} ({e})' for e, c in self.keys)})"
+
+
+def _eye_mean(by_complex: dict) -> dict:
+    return {c: np.mean(list(by_eye.values()), axis=0) for c, by_eye in by_complex.items()}
 
 
 def errors(estimate: np.ndarray, label: np.ndarray, target: np.ndarray, eyes: np.ndarray) -> dict:

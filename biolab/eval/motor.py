@@ -114,7 +114,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     from ..body import build_body
     from ..control import (CoordinationPolicy, DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy,
                            ReachReport, TeacherPolicy, draw_reach, motor_teacher)
-    from ..control.policy import COORDINATION_OMEGA
+    from ..control.policy import COORDINATION_OMEGA, check_motor_model
     from ..train.model_file import trained_for
 
     if voluntary is None and coordination is None:
@@ -144,13 +144,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     body = body or build_body()
     m, d = body.model, body.data
     features = MotorFeatures.of(body, complex)
-    expected = [(voluntary, features.voluntary_inputs)]
-    if coordination is not None:
-        expected.append((coordination, features.coordination_inputs(coordination.pace is not None)))
-    for model, inputs in expected:
-        if model is not None and inputs != model.in_mean.shape[0]:
-            raise BiolabError(f"the {model.meta['eye']} model expects {model.in_mean.shape[0]} inputs; this body's "
-                              f"{complex} gives {inputs} (another body configuration?)")
+    for model, kind in ((voluntary, "voluntary"), (reflex, "reflex"), (coordination, "coordination")):
+        if model is not None:
+            check_motor_model(model, features, complex, kind, who=f"the {kind} model")
     attrs = (voluntary if voluntary is not None else coordination).meta["dataset_attrs"]
     duration = float(attrs.get("duration_s"))
     settle = float(attrs.get("settle_s") if settle is None else settle)

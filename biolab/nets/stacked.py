@@ -9,8 +9,9 @@ return, so each network's result equals its own forward pass.
 At batch 1 a step is bound by memory, not arithmetic: every weight is read once, and the
 10,800-wide first layers hold 94% of them (437 MiB in float32, more than DRAM delivers in 5 ms
 on two cores). :class:`QuantizedVisionStack` stores those first layers in int8 (a quarter of the
-bytes), with each network's input scaling folded into them so that the five networks of an eye
-share one raw ONV and one matrix product; the small later layers stay float32.
+bytes), with each network's input scaling folded into them so that the networks of an eye
+behind one front share one matrix product (the cannon's: the foveation networks behind the
+red-ON front, the limb vision networks behind theirs); the small later layers stay float32.
 """
 
 from __future__ import annotations
@@ -26,19 +27,25 @@ from .scaled import ScaledNet, expand
 from .vision import ACTIVATIONS, VisionDNN
 
 
-def _nets(models: Sequence[nn.Module], who: str) -> list[VisionDNN]:
+def _nets(models: Sequence[nn.Module], who: str, same_input: bool = True) -> list[VisionDNN]:
+    """The models' VisionDNNs, refused in one line unless they can be stacked: the same hidden
+    widths and activation, and (``same_input``) the same input size and front."""
     nets = [m.net if isinstance(m, ScaledNet) else m for m in models]
     if not nets or not all(isinstance(n, VisionDNN) for n in nets):
         raise BiolabError(f"{who} needs a non-empty list of VisionDNN or ScaledNet models")
-    key = lambda n: (n.config["in_features"], tuple(n.config["hidden"]), n.config["activation"])
+    key = lambda n: (tuple(n.config["hidden"]), n.config["activation"])  # noqa: E731
     if len({key(n) for n in nets}) != 1:
-        raise BiolabError(f"{who} needs networks with the same input size, hidden widths and activation")
+        raise BiolabError(f"{who} needs networks with the same hidden widths and activation, got "
+                          f"{sorted({key(n) for n in nets})}")
     scaled = [isinstance(m, ScaledNet) for m in models]
     if any(scaled) and not all(scaled):
         raise BiolabError(f"{who} needs all models scaled (ScaledNet) or none")
-    if all(scaled) and len({m.front.name for m in models}) != 1:
+    if same_input and len({n.config["in_features"] for n in nets}) != 1:
+        raise BiolabError(f"{who} needs networks with the same input size, got "
+                          f"{sorted({n.config['in_features'] for n in nets})}")
+    if same_input and all(scaled) and len({m.front.name for m in models}) != 1:
         raise BiolabError(f"{who} needs networks with the same input front, got "
-                          f"{sorted({m.front.name for m in models})}; stack each front's networks apart")
+                          f"{sorted({m.front.name for m in models})}; QuantizedVisionStack takes mixed fronts")
     return nets
 
 
@@ -62,8 +69,7 @@ def _stack_layers(nets, width: int, dtype, first: int = 0) -> tuple[nn.Parameter
 
 
 class _Stacked(nn.Module):
-    """What both stacks share: the input front, the stacked layers after the first, and the
-    output scaling."""
+    """What both stacks share: the stacked layers after the first, and the output scaling."""
 
     def __init__(self, models, nets, dtype, first: int):
         super().__init__()
@@ -74,7 +80,6 @@ class _Stacked(nn.Module):
         self.scaled = isinstance(models[0], ScaledNet)
         if any(getattr(m, "bounded", False) for m in models):
             raise BiolabError("stacks hold vision DNNs; a bounded (coordination) model cannot be stacked")
-        self.front = make_front(models[0].front.name if self.scaled else "raw")
         if self.scaled:
             pad = lambda t, v: torch.cat([t, t.new_full((width - len(t),), v)])
             self.register_buffer("out_mean", torch.stack([pad(m.out_mean, 0.0) for m in models]).unsqueeze(1))
@@ -113,6 +118,7 @@ class VisionStack(_Stacked):
     def __init__(self, models: Sequence[nn.Module], dtype: torch.dtype = torch.float32):
         nets = _nets(models, "VisionStack")
         super().__init__(models, nets, dtype, first=0)
+        self.front = make_front(models[0].front.name if self.scaled else "raw")
         if self.scaled:
             self.register_buffer("in_mean", torch.stack([m.in_mean for m in models]).unsqueeze(1))
             self.register_buffer("in_scale", torch.stack([m.in_scale for m in models]).unsqueeze(1))
@@ -131,15 +137,17 @@ class VisionStack(_Stacked):
 class QuantizedVisionStack(_Stacked):
     """:class:`VisionStack` with int8 first layers shared per input: the fast batch-1 control step.
 
-    The networks that read the same input share one centring ``μ̄`` (the mean of their input
-    means), subtracted before the product so that the rounding errors scale with the input's
-    deviations rather than its level; each network's own standardisation is folded into its
-    first layer (``W' = W / s``, ``b' = b − W' (μ − μ̄)``, exact in float64); the first layers of
-    those networks are concatenated into one matrix, stored in int8 with one scale per output
-    unit (symmetric round-to-nearest, ``scale = max |W'_row| / 127``). The
-    product runs in bfloat16 on int8 weights (``torch._weight_int8pack_mm``), bias and the later
-    layers in float32. The quantisation error is measured, not assumed: ``benchmarks/
-    bench_inference.py`` reports it against the float stack.
+    The networks that read the same input through the same front (a *group*: e.g. an eye's
+    networks behind the red-ON front) share one centring ``μ̄`` (the mean of their input means),
+    subtracted before the product so that the rounding errors scale with the input's deviations
+    rather than its level; each network's own standardisation is folded into its first layer
+    (``W' = W / s``, ``b' = b − W' (μ − μ̄)``, exact in float64); the first layers of a group are
+    concatenated into one matrix, stored in int8 with one scale per output unit (symmetric
+    round-to-nearest, ``scale = max |W'_row| / 127``). The product runs in bfloat16 on int8
+    weights (``torch._weight_int8pack_mm``), bias and the later layers in float32. Networks of
+    different fronts and input sizes stack together (one product per group); the later layers
+    need the same widths. The quantisation error is measured, not assumed:
+    ``benchmarks/bench_inference.py`` reports it against the float stack.
 
     Parameters
     ----------
@@ -150,7 +158,7 @@ class QuantizedVisionStack(_Stacked):
     """
 
     def __init__(self, models: Sequence[nn.Module], inputs: Sequence[int]):
-        nets = _nets(models, "QuantizedVisionStack")
+        nets = _nets(models, "QuantizedVisionStack", same_input=False)
         inputs = [int(i) for i in inputs]
         if len(inputs) != len(nets) or min(inputs) < 0:
             raise BiolabError(f"QuantizedVisionStack: give one input index >= 0 per network "
@@ -159,22 +167,31 @@ class QuantizedVisionStack(_Stacked):
         if sorted(set(inputs)) != list(range(self.num_inputs)):
             raise BiolabError(f"QuantizedVisionStack: inputs {inputs} leave an input index unused")
         super().__init__(models, nets, torch.float32, first=1)
-        self.groups = [[m for m, i in enumerate(inputs) if i == e] for e in range(self.num_inputs)]
+        fronts = [m.front.name if self.scaled else "raw" for m in models]
+        #: (input index, front name) of each group, in order; the networks of each group
+        self.group_keys = list(dict.fromkeys(zip(inputs, fronts)))
+        self.groups = [[m for m in range(len(nets)) if (inputs[m], fronts[m]) == key] for key in self.group_keys]
+        self.fronts = nn.ModuleDict({name: make_front(name) for name in dict.fromkeys(fronts)})
         order = [m for g in self.groups for m in g]
         self.register_buffer("order", torch.tensor([order.index(m) for m in range(len(nets))]))
-        self.k_pad = -nets[0].config["in_features"] % 16
-        for e, group in enumerate(self.groups):
+        self.k_pads = []
+        for k, group in enumerate(self.groups):
+            features = nets[group[0]].config["in_features"]
+            if any(nets[m].config["in_features"] != features for m in group):
+                raise BiolabError(f"QuantizedVisionStack: networks reading input {self.group_keys[k][0]} through "
+                                  f"the {self.group_keys[k][1]} front need one input size")
+            # the int8 kernel reads the reduction axis in blocks of 16: zero columns fill the last
+            self.k_pads.append(-features % 16)
             centre = (torch.stack([models[m].in_mean for m in group]).double().mean(0) if self.scaled
-                      else torch.zeros(nets[0].config["in_features"], dtype=torch.float64))
+                      else torch.zeros(features, dtype=torch.float64))
             w, b = zip(*(self._folded(models[m], nets[m], centre) for m in group))
             w, b = torch.cat(w), torch.cat(b)
-            # the int8 kernel reads the reduction axis in blocks of 16: zero columns fill the last
-            w = nn.functional.pad(w, (0, self.k_pad))
+            w = nn.functional.pad(w, (0, self.k_pads[k]))
             scale = (w.abs().amax(dim=1) / 127.0).clamp(min=1e-30)
-            self.register_buffer(f"q{e}", torch.round(w / scale[:, None]).to(torch.int8).contiguous())
-            self.register_buffer(f"s{e}", scale.to(torch.bfloat16))
-            self.register_buffer(f"b{e}", b.float())
-            self.register_buffer(f"c{e}", nn.functional.pad(centre.float(), (0, self.k_pad)))
+            self.register_buffer(f"q{k}", torch.round(w / scale[:, None]).to(torch.int8).contiguous())
+            self.register_buffer(f"s{k}", scale.to(torch.bfloat16))
+            self.register_buffer(f"b{k}", b.float())
+            self.register_buffer(f"c{k}", nn.functional.pad(centre.float(), (0, self.k_pads[k])))
 
     def _folded(self, model, net, centre) -> tuple[torch.Tensor, torch.Tensor]:
         layer = _linears(net)[0]
@@ -193,10 +210,15 @@ class QuantizedVisionStack(_Stacked):
         if inputs.dim() != 3 or inputs.shape[0] != self.num_inputs:
             raise BiolabError(f"QuantizedVisionStack expects inputs shaped ({self.num_inputs}, B, F), got "
                               f"{tuple(inputs.shape)}")
-        x = nn.functional.pad(self.front(inputs), (0, self.k_pad))
-        first = [torch._weight_int8pack_mm((x[e] - getattr(self, f"c{e}")).to(torch.bfloat16), getattr(self, f"q{e}"),
-                                           getattr(self, f"s{e}")).float() + getattr(self, f"b{e}")
-                 for e in range(self.num_inputs)]
+        seen = {}
+        first = []
+        for k, (e, front) in enumerate(self.group_keys):
+            if (e, front) not in seen:
+                seen[(e, front)] = self.fronts[front](inputs[e])
+            x = nn.functional.pad(seen[(e, front)], (0, self.k_pads[k]))
+            first.append(torch._weight_int8pack_mm((x - getattr(self, f"c{k}")).to(torch.bfloat16),
+                                                   getattr(self, f"q{k}"), getattr(self, f"s{k}")).float()
+                         + getattr(self, f"b{k}"))
         b = inputs.shape[1]
         x = torch.cat(first, dim=1).view(b, len(self.outputs), -1).transpose(0, 1)[self.order]
         return self._rest(x, activate_first=len(self.weights) > 0)

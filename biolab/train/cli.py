@@ -78,8 +78,8 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option: hidden=1000-500-250-100-50-25, activation=relu, init=he_normal")
     t.add_argument("--front", default="raw", metavar="NAME",
-                   help="fixed stage before the network: raw ONV (the paper's) or red_on, the "
-                        "red-ON opponent channel (the cannon's red ball)")
+                   help="fixed stage before the network: raw ONV (the paper's), red_on, the "
+                        "red-ON opponent channel (the cannon's red ball), or luminance (achromatic)")
     t.add_argument("--label-knee", type=float, default=0.0, metavar="K",
                    help="learn labels compressed as K·asinh(y/K), precise near 0 (0: plain MSE)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, …")
