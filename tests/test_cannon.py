@@ -465,6 +465,8 @@ def test_cli_errors_are_one_line(capsys):
     assert "--video" in capsys.readouterr().err
     assert main(["run", "cannon", "--limb", "/tmp/never/voluntary.pt", "-o", "/tmp/never"]) == 2
     assert "no model file at /tmp/never/voluntary.pt" in capsys.readouterr().err
+    assert main(["run", "cannon", "--limb-vision", "/tmp/never/limb.pt", "-o", "/tmp/never"]) == 2
+    assert "no model file at /tmp/never/limb.pt" in capsys.readouterr().err
 
 
 def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_path, body, tiny_models, monkeypatch):

@@ -18,7 +18,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
     controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``); ``limbs``: limb voluntary DNNs'
     model files, each in place of its limb's teacher (its ``limbs``); ``limb_vision``: limb vision
-    DNNs' model files (``biolab train limb --front red_on``), run with the foveation networks and
+    DNNs' model files (``biolab train limb``), run with the foveation networks and
     fused into the ball's tracking (its ``limb_vision``). Returns the
     :class:`~biolab.cannon.run.CannonReport`.
     """
@@ -97,6 +97,6 @@ def add_commands(sub) -> None:
                    help="a limb voluntary DNN (voluntary/model.pt of `biolab train motor --voluntary-objective` on a "
                         "limb's data) in place of that limb's teacher; once per limb")
     p.add_argument("--limb-vision", metavar="MODEL", action="append",
-                   help="a limb vision DNN (model.pt of `biolab train limb --front red_on`), run with the foveation "
+                   help="a limb vision DNN (model.pt of `biolab train limb`, e.g. --front luminance), run with the foveation "
                         "networks; its estimate of the ball joins the tracker; once per limb and eye")
     p.set_defaults(func=cmd_run_cannon)
