@@ -647,10 +647,24 @@ def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, 
     estimate = {"right_arm": np.array([0.02, -0.01, 0.0]), "left_leg": np.array([0.0, 0.0, 0.3])}
     points, scales, errors = loop._limb_cues(flight, 0.0, estimate)
     np.testing.assert_allclose(points, [hand - estimate["right_arm"]])
-    assert scales.tolist() == [loop.limb_scales["right_arm"]] and len(errors) == 1
+    ball = d.xpos[body.cannon.balls[0].body]
+    assert scales.tolist() == [loop.limb_scales["right_arm"]]
+    assert errors == {"right_arm": pytest.approx(np.linalg.norm(points[0] - ball), abs=1e-4)}
     foot = d.site_xpos[body.group("left_leg").end_effector_site]
     assert np.linalg.norm(foot - hand) > LIMB_VISION_RANGE_M + 0.1
     assert loop._limb_cues(SimpleNamespace(tracker=SimpleNamespace(ready=False), ball=None), 0.0, estimate)[0] is None
+    # the run's summary: the cues' errors, per limb, and the tracker's own error at their frames
+    from biolab.cannon.run import _limb_vision
+
+    frame = lambda errors, limbs, track: SimpleNamespace(limb_cue_errors=errors, limb_cues=limbs, track_error=track)  # noqa: E731
+    shots = [SimpleNamespace(frames=[frame((0.1, 0.3), ("right_arm", "left_leg"), 0.01), frame((), (), 0.5)]),
+             SimpleNamespace(frames=[frame((0.2,), ("right_arm",), 0.03)])]
+    assert _limb_vision(shots) == {
+        "limb_vision_cues": 3, "limb_vision_error_m_median": pytest.approx(0.2),
+        "limb_vision_error_m_p95": pytest.approx(0.29), "limb_vision_track_error_m_median": pytest.approx(0.02),
+        "limb_vision_by_limb": {"left_leg": {"cues": 1, "error_m_median": 0.3},
+                                "right_arm": {"cues": 2, "error_m_median": pytest.approx(0.15)}}}
+    assert _limb_vision(shots[:0]) == {}
     with pytest.raises(BiolabError, match="not perfect eyes"):
         CannonLoop(None, None, body=body, limb_vision=vision)
     other = _limb_vision_models(left, limbs=("right_arm",))

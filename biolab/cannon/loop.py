@@ -153,8 +153,9 @@ class FrameLog:
     limb: str
     #: The tracker's error (m) of the ball's position now, after this frame (NaN before it is ready).
     track_error: float = float("nan")
-    #: Each limb vision estimate of the ball the tracker took this frame: its error (m).
+    #: Each limb vision estimate of the ball the tracker took this frame: its error (m), and its limb.
     limb_cue_errors: tuple = ()
+    limb_cues: tuple = ()
 
 
 @dataclass
@@ -441,7 +442,7 @@ class CannonLoop:
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
         distances = None if self.size is None else self.size(onv, directions, delta)
-        points, scales, cue_errors = self._limb_cues(f, t, seen)
+        points, scales, cues = self._limb_cues(f, t, seen)
         hit = f.tracker.add(t, origins, directions, distances, points, scales)
         networks = delta                  # what the networks said, for the frame log
         if hit is not None:
@@ -483,7 +484,7 @@ class CannonLoop:
                                          velocity=start[1], acceleration=start[2])
                     f.path_t0 = t
                 f.aim = p
-        f.frames.append(self._log(f, t, eyes, networks, hit is not None, cue_errors))
+        f.frames.append(self._log(f, t, eyes, networks, hit is not None, cues))
         f.stages["tracking"] += clock() - tic
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
@@ -491,22 +492,24 @@ class CannonLoop:
     def _limb_cues(self, f: "_Flight", t: float, seen: dict):
         """The limb vision DNNs' estimates of where the ball is now (``seen``: each limb's
         discrepancy), those the tracker takes (the class docstring's ``limb_vision``): points
-        (k, 3), their scales (k,) and their errors against the ball's true position (logged,
-        never used). ``(None, None, ())`` when there are none."""
+        (k, 3), their scales (k,), and ``{limb: error}`` against the ball's true position (m;
+        logged, never used). ``(None, None, {})`` when there are none."""
         if not seen or not f.tracker.ready:
-            return None, None, ()
+            return None, None, {}
         d = self.body.data
         now = f.tracker.predict([t])[0]
-        points, scales = [], []
+        points, scales, names = [], [], []
         for name, discrepancy in seen.items():
             effector = d.site_xpos[self.body.group(name).end_effector_site]
             if np.linalg.norm(effector - now) < LIMB_VISION_RANGE_M:
                 points.append(effector - discrepancy)
                 scales.append(self.limb_scales[name])
+                names.append(name)
         if not points:
-            return None, None, ()
+            return None, None, {}
         truth = d.xpos[f.ball.body]
-        return np.array(points), np.array(scales), tuple(round(float(np.linalg.norm(p - truth)), 4) for p in points)
+        return np.array(points), np.array(scales), {n: round(float(np.linalg.norm(p - truth)), 4)
+                                                    for n, p in zip(names, points)}
 
     def _head_gaze(self, directions: np.ndarray) -> np.ndarray:
         """The neck's gaze: the mean of both eyes' ball directions, clipped to the neck's range."""
@@ -584,7 +587,7 @@ class CannonLoop:
             clearance=0.0 if intercepted else (f.clearance if np.isfinite(f.clearance) else np.nan),
             stages=dict(f.stages), frames=f.frames)
 
-    def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool, cue_errors=()) -> FrameLog:
+    def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool, cues=None) -> FrameLog:
         position = self.body.data.xpos[f.ball.body]
         track = float(np.linalg.norm(f.tracker.predict([t])[0] - position)) if f.tracker.ready else np.nan
         origins, gazes = sight_lines(eyes, np.zeros((2, 2)))     # the lines of sight now
@@ -594,7 +597,7 @@ class CannonLoop:
                         (round(eyes[0].theta, 4), round(eyes[0].phi, 4)), (round(eyes[1].theta, 4), round(eyes[1].phi, 4)),
                         tuple(round(float(v), 3) for v in delta[0]),
                         tuple(round(float(v), 3) for v in delta[1]), lag, bool(triangulated), f.limb or "",
-                        track, tuple(cue_errors))
+                        track, tuple((cues or {}).values()), tuple(cues or {}))
 
 
 class LimbNetwork(NamedTuple):

@@ -239,7 +239,7 @@ def _read_shots(out: Path) -> list[ShotResult]:
             row = json.loads(line)
         except json.JSONDecodeError:      # a line cut by a kill: that shot is fired again
             break
-        tuples = ("gaze_left", "gaze_right", "delta_left", "delta_right", "limb_cue_errors")
+        tuples = ("gaze_left", "gaze_right", "delta_left", "delta_right", "limb_cue_errors", "limb_cues")
         frames = [FrameLog(**{**f, **{k: tuple(f[k]) for k in tuples if k in f}}) for f in row.pop("frames")]
         results.append(ShotResult(**row, frames=frames))
     # keep only the contiguous run of shots from 0 (what a resume continues)
@@ -252,14 +252,20 @@ def _read_shots(out: Path) -> list[ShotResult]:
 
 
 def _limb_vision(results) -> dict:
-    """What the limb vision DNNs gave the tracker: how many estimates, their error (m), and the
-    tracker's own error at those frames (what they were fused into); {} without any."""
+    """What the limb vision DNNs gave the tracker: how many estimates, their error (m), per limb
+    too, and the tracker's own error at those frames (what they were fused into); {} without any."""
     frames = [f for s in results for f in s.frames if f.limb_cue_errors]
     if not frames:
         return {}
     errors = np.concatenate([f.limb_cue_errors for f in frames])
+    by_limb = {}
+    for f in frames:
+        for limb, e in zip(f.limb_cues, f.limb_cue_errors):
+            by_limb.setdefault(limb, []).append(e)
     return {"limb_vision_cues": int(len(errors)), "limb_vision_error_m_median": float(np.median(errors)),
             "limb_vision_error_m_p95": float(np.percentile(errors, 95)),
+            "limb_vision_by_limb": {k: {"cues": len(v), "error_m_median": float(np.median(v))}
+                                    for k, v in sorted(by_limb.items())},
             "limb_vision_track_error_m_median": _median([f.track_error for f in frames])}
 
 
