@@ -465,6 +465,8 @@ def test_cli_errors_are_one_line(capsys):
     assert "--video" in capsys.readouterr().err
     assert main(["run", "cannon", "--limb", "/tmp/never/voluntary.pt", "-o", "/tmp/never"]) == 2
     assert "no model file at /tmp/never/voluntary.pt" in capsys.readouterr().err
+    assert main(["run", "cannon", "--reflex", "/tmp/never/reflex.pt", "-o", "/tmp/never"]) == 2
+    assert "no model file at /tmp/never/reflex.pt" in capsys.readouterr().err
     assert main(["run", "cannon", "--limb-vision", "/tmp/never/limb.pt", "-o", "/tmp/never"]) == 2
     assert "no model file at /tmp/never/limb.pt" in capsys.readouterr().err
 
@@ -473,7 +475,7 @@ def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_pat
     """``neck=``: the head controller of every shot runs the network (its commands carry the
     network's activations), the run's configuration says so, a model that is not a neck DNN is
     refused when the loop is built, and a voluntary DNN replaces the whole teacher."""
-    from biolab.cannon import CannonLoop
+    from biolab.cannon import CannonLoop, networks_online
     from biolab.control import HeadController
     from biolab.data.motor import MotorSynthConfig, synthesize_motor
     from biolab.train import fit, load_model
@@ -501,11 +503,24 @@ def test_a_neck_coordination_or_voluntary_dnn_turns_the_head_in_the_loop(tmp_pat
     # A neck voluntary DNN takes the place of the whole teacher: no demand computed.
     voluntary = load_model(fit(data, tmp_path / "vol", eye="voluntary", epochs=1, net={"hidden": [8]},
                                val_fraction=0.5, progress=False))
-    loop = CannonLoop(None, None, seed=0, body=body, neck=voluntary)
-    assert loop.config["neck"] == "voluntary DNN"
+    reflex = load_model(fit(data, tmp_path / "ref", eye="reflex", base_model=tmp_path / "vol" / "model.pt", epochs=1,
+                            net={"hidden": [8]}, val_fraction=0.5, progress=False))
+    loop = CannonLoop(None, None, seed=0, body=body, neck=voluntary, reflexes=[reflex])
+    assert loop.config["neck"] == "voluntary DNN" and loop.config["reflexes"] == ["neck"]
+    assert networks_online(loop.config) == {"foveation": 0, "limb_vision": 0, "voluntary": 1, "reflex": 1,
+                                            "coordination": 0, "paper_dnns": 2}
     loop.shoot(0)
     head = made[-1]
     assert head.policy.voluntary is voluntary and head.last.demand is None and head.every == loop.head_every
+    assert head.policy.reflex is reflex
+    # a reflex adjusts a voluntary DNN: not the teacher's neck, not the coordination DNN's
+    for neck_model in (None, neck):
+        with pytest.raises(BiolabError, match="adjusts the neck's voluntary DNN; give that too"):
+            CannonLoop(None, None, body=body, neck=neck_model, reflexes=[reflex])
+    with pytest.raises(BiolabError, match="at most one reflex DNN per complex.*a second neck"):
+        CannonLoop(None, None, body=body, neck=voluntary, reflexes=[reflex, reflex])
+    with pytest.raises(BiolabError, match="the neck's reflex must be a neck reflex DNN, not a neck voluntary"):
+        CannonLoop(None, None, body=body, neck=voluntary, reflexes=[voluntary])
 
 
 def _clearance_oracle(loop, monkeypatch) -> list:
@@ -585,6 +600,51 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
         CannonLoop(None, None, body=body, limbs=[coordination])
     with pytest.raises(BiolabError, match="at most one voluntary DNN per limb.*a second right_arm"):
         CannonLoop(None, None, body=body, limbs=[arm, arm])
+
+
+def test_a_limbs_reflex_dnn_adjusts_its_voluntary_dnn_once_the_plan_has_ended(tmp_path, body, monkeypatch):
+    """``reflexes=``: the limb's voluntary DNN gives its activations without the reflex while the
+    plan runs; from the step the plan ends on, the reflex reads the strains against the muscle
+    lengths of that step, and the muscles' targets are the sum of both, clipped to [0, 1]."""
+    import torch
+
+    from biolab.cannon import CannonLoop
+    from biolab.control import NetworkPolicy
+    from biolab.data.motor import MotorSynthConfig, synthesize_motor
+    from biolab.train import fit_motor, load_model
+
+    data = synthesize_motor(tmp_path / "arm", 2, MotorSynthConfig(complex="right_arm", chunk=1, duration=0.1, settle=0.12),
+                            progress=False, body=body)
+    paths = fit_motor(data, tmp_path / "run", voluntary_objective=True, epochs=1, net={"hidden": [8]},
+                      val_fraction=0.5, progress=False)
+    arm, reflex = load_model(paths["voluntary"]), load_model(paths["reflex"])
+    loop = CannonLoop(None, None, seed=0, body=body, limbs=[arm], reflexes=[reflex])
+    assert loop.config["reflexes"] == ["right_arm"] and loop.limb_models["right_arm"].policy.reflex is reflex
+    calls = []
+    activations = NetworkPolicy.activations
+
+    def recording(self, features, data, reference, held=None):
+        a = activations(self, features, data, reference, held)
+        with torch.no_grad():
+            x = torch.from_numpy(features.voluntary(data, reference)[:features.voluntary_inputs].astype(np.float32))[None]
+            alone = arm(x)[0].double().numpy()
+        calls.append((data.time, None if held is None else held.copy(), features.lengths(data), a, alone))
+        return a
+
+    monkeypatch.setattr(NetworkPolicy, "activations", recording)
+    result = loop.shoot(0)        # perfect eyes send the right arm for shot 0
+    assert result.limb == "right_arm"
+    during = [c for c in calls if c[1] is None]
+    after = [c for c in calls if c[1] is not None]
+    assert during and after and calls.index(after[0]) == len(during)     # once held, held to the shot's end
+    np.testing.assert_array_equal(after[0][1], after[0][2])             # the lengths of the step the plan ended on
+    assert all(np.array_equal(c[1], after[0][1]) for c in after)
+    assert all(np.array_equal(a, alone) for _, _, _, a, alone in during)
+    assert not np.allclose(after[-1][3], after[-1][4])                  # the reflex's adjustment
+    with pytest.raises(BiolabError, match="the right_arm reflex DNN adjusts that limb's voluntary DNN; give that too"):
+        CannonLoop(None, None, body=body, reflexes=[reflex])
+    with pytest.raises(BiolabError, match="the right_arm's reflex must be a right_arm reflex DNN, not a right_arm voluntary"):
+        CannonLoop(None, None, body=body, limbs=[arm], reflexes=[arm])
 
 
 def _limb_vision_models(foveation, limbs=("right_arm", "left_leg"), front="luminance", hidden=(16, 8)):
@@ -671,5 +731,9 @@ def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, 
     other[0].meta["dataset_attrs"]["layout"] = {"name": "noisy_log_polar", "params": {}, "seed": 0}
     with pytest.raises(BiolabError, match="another retina"):
         CannonLoop(left, right, body=body, limb_vision=LimbVision(other))
+    narrow = LimbVision(_limb_vision_models(left, hidden=(16,)))
     with pytest.raises(BiolabError, match=r"hidden layers \[16\] are not the foveation networks' \[16, 8\]"):
-        CannonLoop(left, right, body=body, limb_vision=LimbVision(_limb_vision_models(left, hidden=(16,))))
+        CannonLoop(left, right, body=body, limb_vision=narrow)
+    # float32, the limb vision networks run in a stack of their own: any widths
+    _, cues = Foveation(left, right, int8=False, limb_vision=narrow).see(seen[0][0])
+    assert sorted(cues) == ["left_leg", "right_arm"] and all(v.shape == (3,) for v in cues.values())

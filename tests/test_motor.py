@@ -252,16 +252,65 @@ def test_a_voluntary_dnn_trained_on_the_objective_meets_the_demand_from_plan_and
     with pytest.raises(BiolabError, match="objective differ"):
         fit(dataset, tmp_path / "vo", eye="voluntary", net={"hidden": [64, 64]}, epochs=22, batch=20,
             val_fraction=0.34, patience=20, lr=3e-3, progress=False)
-    # fit_motor: the reflex learns what the objective-trained voluntary DNN leaves of the labels.
-    paths = fit_motor(dataset, tmp_path / "both", voluntary_objective=True, epochs=1, batch=64, val_fraction=0.34,
-                      net={"hidden": [16]}, progress=False)
-    assert load_model(paths["voluntary"]).meta["config"]["objective"]
-    assert load_model(paths["reflex"]).meta["config"]["base_model"] == str(paths["voluntary"].resolve())
-    for part, message in (("reflex", "is fitted to its labels"), ("coordination", "is always trained on it")):
+    for part, message in (("reflex", "give the voluntary model"), ("coordination", "is always trained on it")):
         with pytest.raises(BiolabError, match=message):
             MotorData(dataset, part, objective=True)
     with pytest.raises(BiolabError, match="do not ask for the coordination DNN alone"):
         fit_motor(dataset, tmp_path / "w", voluntary=False, coordination=True, voluntary_objective=True)
+
+
+def test_a_reflex_trained_on_the_objective_lowers_the_hold_objective_of_its_voluntary_dnn(dataset, tmp_path):
+    """``fit_motor(voluntary_objective=True)`` trains the reflex on the same objective: its samples are
+    the hold's recorded problems, with the strains of those steps as inputs and the frozen voluntary
+    DNN's activations beside them; the loss is that of ``clip(voluntary + reflex, 0, 1)``, and
+    training drives it below the voluntary DNN's own on the same steps."""
+    import torch
+
+    paths = fit_motor(dataset, tmp_path / "both", voluntary_objective=True, epochs=1, batch=64, val_fraction=0.34,
+                      net={"hidden": [16]}, progress=False)
+    voluntary = load_model(paths["voluntary"])
+    assert voluntary.meta["config"]["objective"] and load_model(paths["reflex"]).meta["config"]["objective"]
+    reflex = fit(dataset, tmp_path / "reflex", eye="reflex", base_model=paths["voluntary"], objective=True,
+                 net={"hidden": [32, 32]}, epochs=30, batch=16, val_fraction=0.34, patience=30, lr=3e-3, progress=False)
+    model = load_model(reflex)
+    assert model.meta["config"]["objective"] and not model.bounded
+    assert model.meta["config"]["base_model"] == str(paths["voluntary"].resolve())
+    data = MotorData(dataset, "reflex", base_model=voluntary, objective=True)
+    plain = MotorData(dataset, "reflex", base_model=voluntary)
+    assert data.title == "left_arm reflex (objective)" and not data.bounded
+    g = zarr.open_group(str(dataset), mode="r")
+    f_ = g.attrs["features"]
+    every, hold, k0 = f_["factor_every"], f_["hold_step"], data.first_problem
+    assert k0 * every >= hold > (k0 - 1) * every and data.samples_per_row == f_["factor_steps"] - k0
+    x, y, f, B, H, base = data.read_chunk(0)
+    # The inputs are the reflex's at the hold's recorded problems, the base the voluntary DNN's activations there.
+    hold_inputs = plain.read_chunk(0)[0].reshape(-1, f_["steps"] - hold, x.shape[1])
+    np.testing.assert_array_equal(x, hold_inputs[:, k0 * every - hold::every].reshape(-1, x.shape[1]))
+    v = MotorData(dataset, "voluntary").read_chunk(0)[0].reshape(-1, f_["steps"], voluntary.in_mean.shape[0])
+    with torch.no_grad():
+        np.testing.assert_allclose(base, voluntary(torch.from_numpy(
+            np.ascontiguousarray(v[:, k0 * every::every].reshape(-1, v.shape[-1])))).numpy(), rtol=1e-6)
+    coordination = MotorData(dataset, "coordination").read_chunk(0)[2]
+    np.testing.assert_array_equal(f, coordination.reshape(-1, f_["factor_steps"], *f.shape[1:])[:, k0:].reshape(f.shape))
+    # The objective of an adjustment is that of the activations it leads to, clipped to [0, 1].
+    zero = torch.zeros(len(x), data.num_outputs)
+    t = [torch.from_numpy(a) for a in (f, B, H, base)]
+    np.testing.assert_allclose(data.objective(zero, None, *t).numpy(),
+                               MotorData(dataset, "voluntary", objective=True).objective(t[3], None, *t[:3]).numpy(), rtol=1e-6)
+    np.testing.assert_allclose(data.objective(torch.full_like(zero, -2.0), None, *t).numpy(),
+                               data.objective(-t[3], None, *t).numpy(), rtol=1e-6)
+    # Trained, the reflex lowers the hold's objective below the voluntary DNN's own, on every chunk's steps.
+    before, after = [], []
+    for i in range(data.num_chunks):
+        x, y, *t = (torch.from_numpy(a) for a in data.read_chunk(i))
+        with torch.no_grad():
+            before.append(data.objective(torch.zeros_like(y), None, *t))
+            after.append(data.objective(model(x), None, *t))
+    before, after = float(torch.cat(before).mean()), float(torch.cat(after).mean())
+    assert after < before - 0.1, (before, after)
+    with pytest.raises(BiolabError, match="objective differ"):
+        fit(dataset, tmp_path / "reflex", eye="reflex", base_model=paths["voluntary"], net={"hidden": [32, 32]},
+            epochs=31, batch=16, val_fraction=0.34, patience=30, lr=3e-3, progress=False, resume=True)
 
 
 def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics(body, dataset, tmp_path):
@@ -707,7 +756,9 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     import json
 
     res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
-    assert res["policies"] == ["network", "coordination", "teacher", "labels"]
+    # with a reflex, the voluntary DNN also runs alone on the same trials
+    assert res["policies"] == ["network", "voluntary", "coordination", "teacher", "labels"]
+    assert "its voluntary DNN alone" in out and res["push_n"] == 0 and "after_push_median_m" not in res["network"]
     assert all(res[k]["trials"] == 1 for k in res["policies"])
     assert "the labels executed" in out
     assert res["teacher"]["relative_residual_median"] is not None and res["network"]["relative_residual_median"] is None
@@ -722,6 +773,15 @@ def test_eval_cli_runs_network_and_teacher(dataset, tmp_path, capsys):
     assert main(["eval", "motor", coordination, coordination, "--n", "1"]) == 2
     assert "two coordination models" in capsys.readouterr().err
     assert main(["eval", "motor", str(tmp_path / "run"), "--complex", "right_leg", "--n", "1"]) == 2
+    # A push in the hold: the same targets, the limb knocked off, the largest error from the pulse on reported.
+    assert main(["eval", "motor", str(tmp_path / "run"), "--n", "1", "--no-teacher", "--push", "60",
+                 "-o", str(tmp_path / "ev2")]) == 0
+    assert "a 60 N pulse 0.05 s after the plan's end" in capsys.readouterr().out
+    pushed = json.loads((tmp_path / "ev2" / "motor_eval.json").read_text())
+    assert pushed["trials"]["target"] == res["trials"]["target"] and pushed["push_n"] == 60
+    for k in ("network", "voluntary"):
+        assert pushed["trials"][k]["final_error"] != res["trials"][k]["final_error"]
+        assert pushed[k]["after_push_median_m"] >= pushed[k]["final_error_median_m"]
 
 
 def test_a_start_without_clear_posture_is_drawn_again(body, monkeypatch):
@@ -882,9 +942,11 @@ def test_a_neck_voluntary_dnn_with_its_reflex_turns_the_head_without_the_teacher
         HeadController(body, voluntary=reflex)
     assert main(["eval", "motor", str(run), "--n", "2", "--hold", "0.2", "-o", str(tmp_path / "ev")]) == 0
     out = capsys.readouterr().out
-    assert "| | voluntary + reflex DNNs (data at task law ω 10/s) | teacher |" in out
+    assert "| | voluntary + reflex DNNs (data at task law ω 10/s) | its voluntary DNN alone | teacher |" in out
     res = json.loads((tmp_path / "ev" / "motor_eval.json").read_text())
-    assert res["policies"] == ["network", "teacher"] and res["reflex"]
+    assert res["policies"] == ["network", "voluntary", "teacher"] and res["reflex"]
+    # the same turns without the reflex (its adjustment, from the turn's end on, changes where they end)
+    assert res["trials"]["voluntary"]["error_final_deg"] != res["trials"]["network"]["error_final_deg"]
     assert res["network"]["relative_residual_median"] is None and res["teacher"]["relative_residual_median"] < 0.1
     # The network and the teacher turn towards the same gaze directions, the teacher as without it.
     from biolab.control import head_turn_trials

@@ -10,14 +10,15 @@ DEFAULT_VIDEO = (0,)
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None, limbs=(), limb_vision=()):
+               neck=None, limbs=(), reflexes=(), limb_vision=()):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
     ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
     controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``); ``limbs``: limb voluntary DNNs'
-    model files, each in place of its limb's teacher (its ``limbs``); ``limb_vision``: limb vision
+    model files, each in place of its limb's teacher (its ``limbs``); ``reflexes``: reflex DNNs' model
+    files, each beside its complex's voluntary DNN (its ``reflexes``); ``limb_vision``: limb vision
     DNNs' model files (``biolab train limb``), run with the foveation networks and
     fused into the ball's tracking (its ``limb_vision``). Returns the
     :class:`~biolab.cannon.run.CannonReport`.
@@ -34,6 +35,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     # the motor models first: a wrong path is refused before the default eyes are made
     neck_model = None if neck is None else load_model(neck)
     limb_models = [load_model(path) for path in limbs]
+    reflex_models = [load_model(path) for path in reflexes]
     vision = LimbVision([load_model(path) for path in limb_vision]) if limb_vision else None
     if left is None:
         left, right = default_models(scale, progress=progress)
@@ -41,8 +43,8 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     check_models(*models)
     loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8, familiar_size=familiar_size,
                       vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
-                      limbs=limb_models, limb_vision=vision)
-    files = (left, right, *(() if neck is None else (neck,)), *limbs, *limb_vision)
+                      limbs=limb_models, reflexes=reflex_models, limb_vision=vision)
+    files = (left, right, *(() if neck is None else (neck,)), *limbs, *reflexes, *limb_vision)
     return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files)
 
 
@@ -59,7 +61,7 @@ def cmd_run_cannon(args) -> None:
         report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
                             scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
-                            limbs=args.limb or (), limb_vision=args.limb_vision or ())
+                            limbs=args.limb or (), reflexes=args.reflex or (), limb_vision=args.limb_vision or ())
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -96,6 +98,9 @@ def add_commands(sub) -> None:
     p.add_argument("--limb", metavar="MODEL", action="append",
                    help="a limb voluntary DNN (voluntary/model.pt of `biolab train motor --voluntary-objective` on a "
                         "limb's data) in place of that limb's teacher; once per limb")
+    p.add_argument("--reflex", metavar="MODEL", action="append",
+                   help="a reflex DNN (reflex/model.pt of `biolab train motor --voluntary-objective`) beside its "
+                        "complex's voluntary DNN (--neck or --limb): its adjustment once the plan has ended; once per complex")
     p.add_argument("--limb-vision", metavar="MODEL", action="append",
                    help="a limb vision DNN (model.pt of `biolab train limb`, e.g. --front luminance), run with the foveation "
                         "networks; its estimate of the ball joins the tracker; once per limb and eye")

@@ -40,13 +40,16 @@ below the balls). The cannon fires shot ``k``
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), or its voluntary
-DNN's where one is given (``limbs``: the plan and the limb's state in, no dynamics computed),
+DNN's where one is given (``limbs``: the plan and the limb's state in, no dynamics computed;
+once the plan has ended, plus its reflex DNN's adjustment where one is given, ``reflexes``),
 every ``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
 keep them are recomputed each step from the activation dynamics: holding the controls instead
 would drive the activations past the solution). The neck's and the limb's static optimisations
 are the loop's largest cost (41% at the last benchmark), and the loop runs BLAS on one thread
 (see :meth:`CannonLoop.shoot`);
-the other limbs keep their holding activations; the neck holds its tone. The human never reads the ball's state: the
+the other limbs keep their holding activations, and their networks do not run until one is
+sent (a voluntary DNN asked to hold the ready posture would pull towards the posture its teacher
+was trained to keep, not this one). The human never reads the ball's state: the
 ONVs are its only input.
 
 The shot ends when the ball touches anything of the body or the floor, or has flown
@@ -246,6 +249,13 @@ class CannonLoop:
         teacher (the plan and the limb's state in, desired activations out, every
         ``motor_steps`` steps as the teacher's solve; no dynamics computed online). The limbs
         without one keep the teacher.
+    reflexes:
+        Loaded reflex DNNs (``reflex/model.pt`` of ``biolab train motor --voluntary-objective``), at
+        most one per complex, the complex read from each model, each beside that complex's
+        voluntary DNN (in ``neck`` or ``limbs``): once the complex's plan has ended, the reflex's
+        adjustment, from the muscles' strains against their lengths then, is added to the voluntary
+        DNN's activations, as in its training data (:class:`~biolab.control.NetworkPolicy`). A
+        replanned reach starts a new plan and a new reference.
     limb_vision:
         A :class:`biolab.eval.LimbVision` (limb vision DNNs of any limbs and eyes, with the
         foveation networks' front and retina), run in the foveation networks' stack every frame.
@@ -263,7 +273,7 @@ class CannonLoop:
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
                  familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, limbs=(),
-                 limb_vision=None, body=None):
+                 reflexes=(), limb_vision=None, body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import MotorFeatures, NetworkPolicy, Teacher
@@ -287,6 +297,20 @@ class CannonLoop:
             check_motor_model(neck, MotorFeatures.of(body, "neck"), "neck", kind)     # refused before the loop is built
             self.neck_kind = kind
         self.neck_model = neck
+        reflex = {}
+        for model in reflexes:
+            name = trained_for(model)[1]
+            if name not in (*LIMBS, "neck") or name in reflex:
+                raise BiolabError(f"cannon: reflexes takes at most one reflex DNN per complex (neck, {', '.join(LIMBS)}), "
+                                  f"got {'a second ' + name if name in reflex else 'a ' + str(name or '?')} model; give "
+                                  "each complex's reflex/model.pt of `biolab train motor` once")
+            reflex[name] = model
+        if "neck" in reflex:
+            if neck is None or self.neck_kind != "voluntary":
+                raise BiolabError("cannon: the neck's reflex DNN adjusts the neck's voluntary DNN; give that too "
+                                  "(--neck voluntary/model.pt)")
+            check_motor_model(reflex["neck"], MotorFeatures.of(body, "neck"), "neck", "reflex", who="cannon: the neck's reflex")
+        self.neck_reflex = reflex.get("neck")
         self.limb_models = {}       # limb → its LimbNetwork
         for model in limbs:
             name = trained_for(model)[1]
@@ -296,7 +320,14 @@ class CannonLoop:
                                   "each limb's voluntary/model.pt of `biolab train motor` once")
             features = MotorFeatures.of(body, name)
             check_motor_model(model, features, name, "voluntary", who=f"cannon: the {name}'s network")
-            self.limb_models[name] = LimbNetwork(NetworkPolicy(model), features)
+            r = reflex.get(name)
+            if r is not None:
+                check_motor_model(r, features, name, "reflex", who=f"cannon: the {name}'s reflex")
+            self.limb_models[name] = LimbNetwork(NetworkPolicy(model, r), features)
+        alone = sorted(set(reflex) - set(self.limb_models) - {"neck"})
+        if alone:
+            raise BiolabError(f"cannon: the {', '.join(alone)} reflex DNN adjusts that limb's voluntary DNN; give that "
+                              "too (--limb voluntary/model.pt)")
         if (left is None) != (right is None):
             raise BiolabError("cannon: give both eyes' foveation models, or neither (perfect eyes)")
         if limb_vision is not None and left is None:
@@ -349,8 +380,15 @@ class CannonLoop:
                 # only when set: runs of the teacher's neck made before the option still resume
                 **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"}),
                 **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {}),
+                **({"reflexes": self.reflexes} if self.reflexes else {}),
                 **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys)}
                    if self.foveation.limb_vision is not None else {})}
+
+    @property
+    def reflexes(self) -> list[str]:
+        """The complexes whose reflex DNN runs beside their voluntary DNN."""
+        return sorted([name for name, n in self.limb_models.items() if n.policy.reflex is not None]
+                      + (["neck"] if self.neck_reflex is not None else []))
 
     def draw(self, index: int) -> Shot:
         """Shot ``index`` of this run."""
@@ -403,7 +441,8 @@ class CannonLoop:
             from ..control import HeadController
 
             f.head = HeadController(body, every=self.head_every, **({} if self.neck_model is None
-                                                                    else {self.neck_kind: self.neck_model}))
+                                                                    else {self.neck_kind: self.neck_model}),
+                                    **({} if self.neck_reflex is None else {"reflex": self.neck_reflex}))
         horizon = shot.flight_time + self.after_s
         wall = _time.perf_counter()
         # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's
@@ -482,7 +521,7 @@ class CannonLoop:
                 if start is not None:
                     f.path = MinimumJerk(start[0], p.point, max(p.time - t - ARRIVE_EARLY_S, 0.1),
                                          velocity=start[1], acceleration=start[2])
-                    f.path_t0 = t
+                    f.path_t0, f.held = t, None
                 f.aim = p
         f.frames.append(self._log(f, t, eyes, networks, hit is not None, cues))
         f.stages["tracking"] += clock() - tic
@@ -538,8 +577,11 @@ class CannonLoop:
                 elapsed = d.time - f.t_launch - f.path_t0
                 reference = f.path.at(elapsed)
                 network = self.limb_models.get(f.limb)
+                if network is not None and network.policy.reflex is not None and f.held is None \
+                        and elapsed >= f.path.duration - 1e-9:
+                    f.held = network.features.lengths(d)      # the plan has ended: the reflex's reference
                 f.desired = (self.teachers[f.limb].command(d, *reference).solution.activation if network is None
-                             else network.desired(d, reference))
+                             else network.desired(d, reference, f.held))
                 if elapsed <= f.path.duration:
                     site = self.body.group(f.limb).end_effector_site
                     f.path_error = float(np.linalg.norm(d.site_xpos[site] - reference[0]))
@@ -606,9 +648,10 @@ class LimbNetwork(NamedTuple):
     policy: object      # biolab.control.NetworkPolicy
     features: object    # biolab.control.MotorFeatures of its limb
 
-    def desired(self, data: mujoco.MjData, reference) -> np.ndarray:
-        """The limb's desired activations for the plan's ``(x, v, a)`` now, within [0, 1]."""
-        return np.clip(self.policy.activations(self.features, data, reference), 0.0, 1.0)
+    def desired(self, data: mujoco.MjData, reference, held=None) -> np.ndarray:
+        """The limb's desired activations for the plan's ``(x, v, a)`` now, within [0, 1]; with
+        its reflex once ``held`` (the muscle lengths when the plan ended)."""
+        return np.clip(self.policy.activations(self.features, data, reference, held), 0.0, 1.0)
 
 
 @dataclass
@@ -629,6 +672,7 @@ class _Flight:
     plan_time: float = np.nan
     aim: object = None
     desired: np.ndarray | None = None
+    held: np.ndarray | None = None      # the limb's muscle lengths when its plan ended (its reflex's reference)
     head: object = None
     head_gaze: np.ndarray | None = None
     steps: int = 0
@@ -649,12 +693,9 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
 
 def eye_params(model) -> dict:
     """The retina a foveation model was trained on (``body.eyes(**eye_params(model))``); {} for None."""
-    if model is None:
-        return {}
-    attrs = (getattr(model, "meta", None) or {}).get("dataset_attrs", {})
-    if not attrs:
-        return {}
-    return {"layout": attrs["layout"], "layout_params": dict(attrs["layout_params"]), "seed": attrs["seeds"]["retina"]}
+    from ..train import trained_retina
+
+    return trained_retina(model)
 
 
 def check_models(left, right) -> None:

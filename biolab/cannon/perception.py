@@ -61,7 +61,8 @@ class Foveation:
     limb_vision:
         A :class:`biolab.eval.LimbVision` (the limb vision DNNs of any limbs and eyes), run in the
         same int8 stack: the paper's 10 vision DNNs of a control step in one stack. They must
-        have the foveation networks' hidden widths and retina (their front may differ).
+        have the foveation networks' retina, and in the int8 stack their hidden widths (their
+        front may differ); float32, they run in a stack of their own.
     """
 
     def __init__(self, left, right, int8: bool = True, limb_vision=None):
@@ -71,7 +72,7 @@ class Foveation:
         self.limb_vision = limb_vision
         models, inputs = [left, right], [0, 1]
         if limb_vision is not None:
-            _check_shared(left, limb_vision.models)
+            _check_shared(left, limb_vision.models, one_stack=self.int8)
             if self.int8:
                 models, inputs = models + list(limb_vision.models), inputs + list(limb_vision.inputs)
         self.stack = QuantizedVisionStack(models, inputs) if self.int8 else VisionStack(models)
@@ -160,15 +161,14 @@ class OracleFoveation:
         return out
 
 
-def _check_shared(foveation, limb_models) -> None:
+def _check_shared(foveation, limb_models, one_stack: bool) -> None:
     """Refuse, in one line, limb vision networks that cannot run beside the foveation networks:
-    another retina (the ONVs would not be theirs), or other hidden widths (one stack)."""
+    another retina (the ONVs would not be theirs), or, in ``one_stack``, other hidden widths."""
+    from ..train import trained_retina
+
     def retina(m):
-        attrs = (getattr(m, "meta", None) or {}).get("dataset_attrs", {})
-        layout = attrs.get("layout")
-        if isinstance(layout, dict):        # the limb data's attrs: {"name", "params", "seed"}
-            return layout.get("name"), layout.get("params") or {}, layout.get("seed")
-        return layout, attrs.get("layout_params") or {}, attrs.get("seeds", {}).get("retina")
+        r = trained_retina(m)
+        return r.get("layout"), r.get("layout_params"), r.get("seed")
 
     for m in limb_models:
         eye, complex = m.meta.get("eye"), m.meta.get("dataset_attrs", {}).get("complex")
@@ -176,6 +176,8 @@ def _check_shared(foveation, limb_models) -> None:
             raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network saw another retina "
                               f"({retina(m)}) than the foveation networks ({retina(foveation)}); synthesize its "
                               "data with the same layout and retina seed")
+        if not one_stack:
+            continue
         hidden = list(m.net.config["hidden"])
         if hidden != list(foveation.net.config["hidden"]):
             raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network's hidden layers {hidden} are "

@@ -86,6 +86,7 @@ class CannonReport:
             # the tracker's error of the ball now, over the frames where it is ready
             "track_error_m_median": _median([f.track_error for s in r for f in s.frames]),
             **_limb_vision(r),
+            "networks_online": networks_online(self.config),
             "head_lag_deg_mean": float(np.mean([s.head_lag for s in r])),
             "effort_mean_activation": float(np.mean([s.effort for s in r])),
             "speed_m_s": [float(min(s.speed for s in r)), float(max(s.speed for s in r))],
@@ -146,6 +147,19 @@ class CannonReport:
         return summary
 
 
+def networks_online(config: dict) -> dict:
+    """The DNNs a run with ``config`` (:attr:`CannonLoop.config`) runs, by role, and how many of the
+    paper's 20 (2 foveation, 8 limb vision, a voluntary and a reflex DNN per complex) that is; the
+    neck's coordination DNN is the lab's own, not one of them."""
+    neck = config.get("neck")
+    roles = {"foveation": 2 if config.get("eyes") == "Foveation" else 0,
+             "limb_vision": len(config.get("limb_vision", ())),
+             "voluntary": len(config.get("limbs", {})) + (neck == "voluntary DNN"),
+             "reflex": len(config.get("reflexes", ())),
+             "coordination": int(neck == "coordination DNN")}
+    return {**roles, "paper_dnns": roles["foveation"] + roles["limb_vision"] + roles["voluntary"] + roles["reflex"]}
+
+
 def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), models=()) -> CannonReport:
     """Fire shots ``0 … n-1`` (resuming a run in ``out``) and write the run's files.
 
@@ -162,7 +176,7 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     video_shots:
         Shots to record into ``out/cannon.gif``.
     models:
-        Paths of the model files (left, right, then the neck's and the limbs' when given; their
+        Paths of the model files (left, right, then the neck's, the limbs' and the reflexes' when given; their
         digests go into ``config.json``, so that a rerun with other networks is refused).
     """
     from tqdm.auto import tqdm

@@ -40,7 +40,8 @@ class ReachReport:
 
     Distances in m, times in s. ``residual_*`` are the teacher's (empty for a policy without a
     static optimisation); ``arrival`` is the time after the start from which the error stays
-    below ``bar`` (``inf`` when it never does), filled when a bar is given.
+    below ``bar`` (``inf`` when it never does), filled when a bar is given; ``after_push`` the
+    largest error from a push's start on (a pushed evaluation's, else empty).
     """
 
     group: str
@@ -50,6 +51,7 @@ class ReachReport:
     residual_p95: list[float] = field(default_factory=list)
     effort: list[float] = field(default_factory=list)
     arrival: list[float] = field(default_factory=list)
+    after_push: list[float] = field(default_factory=list)
     bar: float | None = None
 
     def summary(self) -> dict:
@@ -67,6 +69,8 @@ class ReachReport:
                "relative_residual_median": f(self.residual_median, 50),
                "relative_residual_p95": f(self.residual_p95, 95),
                "effort_mean_activation": float(np.mean(self.effort))}
+        if self.after_push:
+            out.update(after_push_median_m=f(self.after_push, 50), after_push_p95_m=f(self.after_push, 95))
         if self.bar is not None:
             out.update(bar_m=self.bar, within_bar=float(np.mean(np.asarray(self.final_error) <= self.bar)),
                        arrival_median_s=f(self.arrival, 50))

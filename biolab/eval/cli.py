@@ -64,7 +64,7 @@ def cmd_eval_motor(args) -> None:
     voluntary, reflex, coordination = _motor_models(args.model)
     result = evaluate_motor(voluntary, reflex, coordination=coordination, complex=args.complex, n=args.n, seed=args.seed,
                             teacher=not args.no_teacher, training_targets=args.training_targets,
-                            coordination_omega=args.coordination_omega, hold_s=args.hold)
+                            coordination_omega=args.coordination_omega, hold_s=args.hold, push=args.push)
     save(result, args.output)
     print(markdown(result))
     print(f"wrote {args.output}/motor_eval.json and .md")
@@ -118,6 +118,8 @@ def add_commands(sub) -> None:
                                                           "0.5 s turn (default the bar's 10)")
     p.add_argument("--training-targets", action="store_true",
                    help="diagnostic: the first reach of each training chunk instead of unseen targets")
+    p.add_argument("--push", type=float, default=0.0, metavar="N",
+                   help="a limb: a force pulse of N newtons on the end effector in every hold (the reflex's test; default none)")
     p.add_argument("-o", "--output", default="out/eval_motor", help="output folder")
     p.set_defaults(func=cmd_eval_motor)
 

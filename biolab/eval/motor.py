@@ -12,6 +12,14 @@ seconds in gravity with muscle dynamics. Reported per policy (a
 :class:`~biolab.control.ReachReport`): the distance to the target ``settle`` seconds after the
 start (median, 95th percentile), the share within the issue's bar, the arrival time (from which
 the error stays below the bar) and the effort (mean activation of the complex's muscles).
+
+With a reflex DNN the voluntary DNN also runs alone (``"voluntary"``) on the same trials, so the
+table shows what the reflex adds. With ``push`` every trial's end effector gets the training
+data's kind of disturbance, a force pulse of ``push`` newtons for
+:data:`~biolab.data.motor.PUSH_S` seconds, :data:`PUSH_AFTER_S` after the plan has ended (its
+direction drawn per trial from a stream of its own, so the targets stay those without the push):
+the reflex's job is the return from such a stretch, and the largest error from the pulse on is
+reported beside the final one.
 """
 
 from __future__ import annotations
@@ -28,12 +36,15 @@ from ..train.config import COORDINATION_DEFAULTS, recorded_options
 BARS = {"left_arm": 0.02, "right_arm": 0.02, "left_leg": 0.03, "right_leg": 0.03}
 #: First entropy word of the evaluation's target stream (training uses ``[seed, chunk]``).
 EVAL_STREAM = 7919
+#: Seconds after the plan's end at which ``push``'s pulse starts (the hold has settled a little).
+PUSH_AFTER_S = 0.05
 DEFAULT_N = 20
 DEFAULT_SEED = 0
 
 
-def _run(body, controller, target, steps: int, bar: float, report, teacher_policy=None) -> float:
-    """One trial into ``report``; returns the seconds its control steps took."""
+def _run(body, controller, target, steps: int, bar: float, report, teacher_policy=None, push=None) -> float:
+    """One trial into ``report``; returns the seconds its control steps took. ``push``: ``(force (3,),
+    first step, last step)`` of a pulse on the end effector's body, or None."""
     import time
 
     m, d = body.model, body.data
@@ -41,8 +52,11 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
     controller.reset(d, target)
     start = d.site_xpos[f.site].copy()
     errors, effort, residuals = np.empty(steps), np.empty(steps), []
+    pushed = m.site_bodyid[f.site]
     seconds = 0.0
     for k in range(steps):
+        if push is not None:
+            d.xfrc_applied[pushed, :3] = push[0] if push[1] <= k < push[2] else 0.0
         t0 = time.perf_counter()
         controller.step(d)
         seconds += time.perf_counter() - t0
@@ -56,6 +70,9 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
     report.final_error.append(float(errors[-1]))
     report.effort.append(float(effort.mean()))
     report.arrival.append(float(arrival))
+    if push is not None:
+        report.after_push.append(float(errors[push[1]:].max()))
+        d.xfrc_applied[pushed, :3] = 0.0
     if residuals:
         report.residual_median.append(float(np.median(residuals)))
         report.residual_p95.append(float(np.percentile(residuals, 95)))
@@ -65,7 +82,7 @@ def _run(body, controller, target, steps: int, bar: float, report, teacher_polic
 def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = DEFAULT_N,
                    seed: int = DEFAULT_SEED, teacher: bool = True, body=None, settle: float | None = None,
                    progress: bool = True, training_targets: bool = False, coordination=None,
-                   coordination_omega: float | None = None, hold_s: float | None = None) -> dict:
+                   coordination_omega: float | None = None, hold_s: float | None = None, push: float = 0.0) -> dict:
     """Reach ``n`` unseen targets with the DNNs and (``teacher``) with the teacher.
 
     Parameters
@@ -98,13 +115,16 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     hold_s
         The neck only: seconds each gaze is held after the turn (:func:`evaluate_head`, which
         evaluates the neck's DNNs on head turns in place of this function's reaches).
+    push
+        Newtons of a force pulse on the end effector's body in every trial's hold (module
+        docstring); 0: none. The limbs only.
 
     Returns
     -------
     dict
-        ``{"complex", "n", "seed", "bar_m", "network": summary, "coordination": summary,
-        "labels": summary, "teacher": summary, "trials": per-trial lists}`` (summaries of
-        :class:`~biolab.control.ReachReport`; each policy's only when run).
+        ``{"complex", "n", "seed", "bar_m", "push_n", "network": summary, "voluntary": summary,
+        "coordination": summary, "labels": summary, "teacher": summary, "trials": per-trial lists}``
+        (summaries of :class:`~biolab.control.ReachReport`; each policy's only when run).
     """
     import mujoco
     import torch
@@ -115,12 +135,15 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     from ..control import (CoordinationPolicy, DesiredPolicy, MotorController, MotorFeatures, NetworkPolicy,
                            ReachReport, TeacherPolicy, draw_reach, motor_teacher)
     from ..control.policy import COORDINATION_OMEGA, check_motor_model
+    from ..data.motor import PUSH_S
     from ..train.model_file import trained_for
 
     if voluntary is None and coordination is None:
         raise BiolabError("no motor model given; give a voluntary or a coordination model")
     trained = trained_for(voluntary if voluntary is not None else coordination)[1]
     if trained == "neck":
+        if push:
+            raise BiolabError("a push applies to the limbs' reaches; the neck's turns are evaluated without one")
         if complex not in (None, "neck") or training_targets:
             raise BiolabError("the neck's models turn the head: evaluate them with --complex neck on unseen gaze directions")
         return evaluate_head(voluntary, reflex, coordination, n=n, seed=seed, teacher=teacher, body=body,
@@ -141,6 +164,7 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     if complex != trained:
         raise BiolabError(f"the models drive the {trained}, not the {complex}; pass --complex {trained}")
     n = check_range("eval motor", "n", n, 1, 100_000, integer=True)
+    push = check_range("eval motor", "push", push, 0, 1000)
     body = body or build_body()
     m, d = body.model, body.data
     features = MotorFeatures.of(body, complex)
@@ -155,6 +179,8 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     policies = {}
     if voluntary is not None:
         policies["network"] = NetworkPolicy(voluntary, reflex)
+        if reflex is not None:
+            policies["voluntary"] = NetworkPolicy(voluntary)
     if coordination is not None:
         omega = COORDINATION_OMEGA if coordination_omega is None else coordination_omega
         policies["coordination"] = CoordinationPolicy(coordination, motor_teacher(body, complex), omega)
@@ -165,6 +191,11 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
     controllers = {k: MotorController(m, features, p, duration) for k, p in policies.items()}
     reports = {k: ReachReport(complex, bar=bar) for k in policies}
     rng = np.random.default_rng([EVAL_STREAM, int(seed)])
+    push_rng = np.random.default_rng([EVAL_STREAM, int(seed), 1])
+    first_push = int(round((duration + PUSH_AFTER_S) / m.opt.timestep))
+    if push and first_push >= steps:
+        raise BiolabError(f"a push {PUSH_AFTER_S:g} s after the {duration:g} s plan falls outside the {settle:g} s trial; "
+                          "give a longer settle")
     if training_targets:
         chunks = -(-int(attrs["n"]) // int(attrs["chunk"]))
         if n > chunks:
@@ -183,6 +214,9 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
                 rng = np.random.default_rng([int(attrs["seeds"]["data"]), len(targets)])
             target = draw_reach(body, complex, rng, tone)
             targets.append(target.tolist())
+            direction = push_rng.standard_normal(3)
+            pulse = None if not push else (push * direction / np.linalg.norm(direction), first_push,
+                                           first_push + int(round(PUSH_S / m.opt.timestep)))
             mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
             for i, (k, controller) in enumerate(controllers.items()):
                 # Every policy starts from the same state; the first carries the last trial's over.
@@ -190,13 +224,13 @@ def evaluate_motor(voluntary, reflex=None, complex: str | None = None, n: int = 
                     mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_INTEGRATION)
                     mujoco.mj_forward(m, d)
                 seconds[k] += _run(body, controller, target, steps, bar, reports[k],
-                                   tpol if k == "teacher" else None)
+                                   tpol if k == "teacher" else None, pulse)
     finally:
         torch.set_num_threads(threads)
         blas.restore_original_limits()
     summaries = {k: {**r.summary(), "step_ms": 1e3 * seconds[k] / (n * steps)} for k, r in reports.items()}
     return {"complex": complex, "n": n, "seed": int(seed), "training_targets": training_targets,
-            "bar_m": bar, "settle_s": settle,
+            "bar_m": bar, "settle_s": settle, "push_n": push,
             "reflex": reflex is not None, **_voluntary_training(voluntary),
             "coordination_options": None if coordination is None else coordination.meta.get("config", {}).get("coordination_options"),
             "coordination_omega": None if coordination is None else policies["coordination"].omega,
@@ -214,7 +248,8 @@ def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAU
     All run :func:`~biolab.control.head_turn_trials` on the same seed, so the same gaze directions
     (``default_rng(seed)``; training chunks come from ``default_rng([seed, k])``), from the upright
     head at rest. Each network is a :class:`~biolab.control.HeadController`: ``"network"`` with
-    ``voluntary`` (and ``reflex``, optional) in place of the whole teacher, ``"coordination"``
+    ``voluntary`` (and ``reflex``, optional; with it ``"voluntary"`` runs that DNN alone too) in
+    place of the whole teacher, ``"coordination"``
     with ``coordination`` in place of its static optimisation, at the task law's bandwidth
     ``coordination_omega`` (default :data:`~biolab.control.policy.NECK_COORDINATION_OMEGA`);
     ``hold_s`` is the hold after the turn (default the bar's 10 s).
@@ -223,7 +258,7 @@ def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAU
     -------
     dict
         ``{"complex": "neck", "n", "seed", "bar_deg", "turn_s", "hold_s", "reflex", "policies",
-        "network"/"coordination"/"teacher": summary, "trials"}``, the summaries those of
+        "network"/"voluntary"/"coordination"/"teacher": summary, "trials"}``, the summaries those of
         :class:`~biolab.control.HeadTurnReport` plus ``step_ms`` (each policy's only when run).
     """
     import torch
@@ -243,6 +278,8 @@ def evaluate_head(voluntary=None, reflex=None, coordination=None, n: int = DEFAU
     runs = {}
     if voluntary is not None:
         runs["network"] = {"voluntary": voluntary, "reflex": reflex}
+        if reflex is not None:
+            runs["voluntary"] = {"voluntary": voluntary}
     if coordination is not None:
         runs["coordination"] = {"coordination": coordination, "coordination_omega": omega}
     if teacher:
@@ -307,7 +344,7 @@ def _table(result: dict, title: str, cols: list, name: dict, rows: list) -> str:
 
 
 def _markdown_head(result: dict) -> str:
-    cols = [k for k in ("network", "coordination", "teacher") if k in result]
+    cols = [k for k in ("network", "voluntary", "coordination", "teacher") if k in result]
     deg = lambda v: "–" if v is None else f"{v:.2f}°"  # noqa: E731
     rows = [(f"error {result['turn_s']:g} s after the start, median", lambda s: deg(s["error_turn_median_deg"])),
             ("the same, 95th pct", lambda s: deg(s["error_turn_p95_deg"])),
@@ -320,7 +357,8 @@ def _markdown_head(result: dict) -> str:
             ("torque residual (relative), median", lambda s: "–" if s["relative_residual_median"] is None
              else f"{s['relative_residual_median']:.3f}"),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    name = {"network": _network_name(result), "coordination": _coordination_name(result), "teacher": "teacher"}
+    name = {"network": _network_name(result), "voluntary": "its voluntary DNN alone",
+            "coordination": _coordination_name(result), "teacher": "teacher"}
     return _table(result, f"neck: {result['n']} unseen gaze directions (seed {result['seed']}), head turns held "
                   f"{result['hold_s']:g} s", cols, name, rows)
 
@@ -329,20 +367,23 @@ def markdown(result: dict) -> str:
     """The evaluation as a Markdown table, the policies side by side."""
     if result["complex"] == "neck":
         return _markdown_head(result)
-    cols = [k for k in ("network", "coordination", "labels", "teacher") if k in result]
+    cols = [k for k in ("network", "voluntary", "coordination", "labels", "teacher") if k in result]
     cm = lambda v: "–" if v is None else f"{100 * v:.1f} cm"  # noqa: E731
     rows = [("final error, median", lambda s: cm(s["final_error_median_m"])),
             ("final error, 95th pct", lambda s: cm(s["final_error_p95_m"])),
             (f"within {100 * result['bar_m']:.0f} cm", lambda s: f"{100 * s['within_bar']:.0f}%"),
             ("arrival (stays within bar), median", lambda s: "never" if not np.isfinite(s["arrival_median_s"])
              else f"{s['arrival_median_s']:.2f} s"),
+            *([("largest error from the push on, median", lambda s: cm(s["after_push_median_m"])),
+               ("the same, 95th pct", lambda s: cm(s["after_push_p95_m"]))] if result.get("push_n") else []),
             ("effort (mean activation)", lambda s: f"{s['effort_mean_activation']:.3f}"),
             ("reach distance, median", lambda s: cm(s["distance_median_m"])),
             ("control step (MuJoCo step included)", lambda s: f"{s['step_ms']:.2f} ms")]
-    name = {"network": _network_name(result), "coordination": _coordination_name(result),
+    name = {"network": _network_name(result), "voluntary": "its voluntary DNN alone", "coordination": _coordination_name(result),
             "labels": "the labels executed (a perfect voluntary DNN)", "teacher": "teacher"}
     which = "training targets (diagnostic)" if result.get("training_targets") else f"unseen targets (seed {result['seed']})"
-    return _table(result, f"{result['complex']}: {result['n']} {which}, error {result['settle_s']:.1f} s after the start",
+    pushed = (f", a {result['push_n']:g} N pulse {PUSH_AFTER_S:g} s after the plan's end" if result.get("push_n") else "")
+    return _table(result, f"{result['complex']}: {result['n']} {which}{pushed}, error {result['settle_s']:.1f} s after the start",
                   cols, name, rows)
 
 

@@ -19,7 +19,7 @@ from .config import DEFAULTS
 # torch and zarr load on first use, so ``biolab --help`` and the other commands stay fast.
 _LAZY = {
     "ChunkStream": "dataset", "FoveationData": "dataset", "fit": "trainer",
-    "load_model": "model_file", "save_model": "model_file", "trained_for": "model_file", "plot_curves": "history",
+    "load_model": "model_file", "save_model": "model_file", "trained_for": "model_file", "trained_retina": "model_file", "plot_curves": "history",
     "plot_epoch_times": "history", "read_log": "history", "run_study": "experiments",
     "MotorData": "motor", "fit_motor": "motor", "LimbData": "limb",
 }

@@ -113,7 +113,8 @@ def add_commands(sub) -> None:
     t.add_argument("--no-reflex", action="store_true", help="train the voluntary DNN only")
     t.add_argument("--voluntary-objective", action="store_true",
                    help="train the voluntary DNN on the static optimisation's objective (as the coordination DNN, "
-                        "from the plan and the state alone) instead of imitating the teacher's activations")
+                        "from the plan and the state alone) instead of imitating the teacher's activations, "
+                        "and its reflex on the same objective (the activations both give while holding)")
     t.add_argument("--coordination", action="store_true",
                    help="also train the coordination DNN (OUT/coordination): (q, q̇, torque) → activations, "
                         "on the static optimisation's objective")

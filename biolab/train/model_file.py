@@ -68,6 +68,21 @@ def trained_for(model) -> tuple[str | None, str | None]:
     return meta.get("eye"), meta.get("dataset_attrs", {}).get("complex")
 
 
+def trained_retina(model) -> dict:
+    """The retina a vision model's data were rendered with, as ``Eye`` keywords (``layout``,
+    ``layout_params``, ``seed``: ``body.eyes(**trained_retina(model))``), read from either
+    dataset kind's attrs (foveation: ``layout``, ``layout_params``, ``seeds``; limb vision:
+    ``layout`` ``{"name", "params", "seed"}``); {} for anything else."""
+    attrs = (getattr(model, "meta", None) or {}).get("dataset_attrs", {})
+    layout = attrs.get("layout")
+    if isinstance(layout, dict):
+        return {"layout": layout.get("name"), "layout_params": dict(layout.get("params") or {}), "seed": layout.get("seed")}
+    if layout is None:
+        return {}
+    return {"layout": layout, "layout_params": dict(attrs.get("layout_params") or {}),
+            "seed": attrs.get("seeds", {}).get("retina")}
+
+
 def load_model(path, device: str | torch.device = "cpu") -> ScaledNet:
     """Load a model file written by :func:`save_model`, ready for inference (``eval()`` mode).
 

@@ -22,7 +22,16 @@ DNN's input is the stored voluntary state without its last M values, the current
   ``hold_step`` on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
   so their sum, which the controller applies, imitates the teacher without counting a
-  correction twice.
+  correction twice. With ``objective=True`` (and a voluntary DNN trained on the objective as
+  ``base_model``) the reflex is trained as that voluntary DNN is: at the hold's steps that recorded
+  the static optimisation's problem, the loss is the same log objective of the activations the
+  controller applies, ``clip(voluntary + reflex, 0, 1)``, the voluntary DNN frozen. The labels'
+  residual only sets the output scaling. Why: a voluntary DNN trained on the objective does not
+  imitate the labels (it spends about 80% of the teacher's effort), so the labels' residual is
+  the difference between two solutions, not an error to correct. A reflex fitted to it made the
+  right arm's reaches worse: 5.7 cm against 1.8 cm without it (README, motor networks). On the
+  objective the reflex can only lower the cost of the problems the hold poses, from what the
+  strains and strain rates tell it.
 - ``part="coordination"``: the coordination DNN, ``(q, q̇, τ)`` → activations in (0, 1)
   (:mod:`biolab.control.features`), at the steps that recorded the static optimisation's problem
   (``factor``). It is not fitted to the labels but trained on the optimisation's own objective
@@ -126,8 +135,8 @@ class MotorData(ChunkedData):
         inputs that end with the current activations, the teacher's bounded activations as
         labels), ``task_weight`` and ``loss``.
     objective
-        For the voluntary DNN: train it on the static optimisation's log objective instead of
-        the labels (module docstring).
+        For the voluntary DNN, or for the reflex with its ``base_model``: train it on the static
+        optimisation's log objective instead of the labels (module docstring).
     """
 
     units = "activation"
@@ -160,20 +169,28 @@ class MotorData(ChunkedData):
         self.num_outputs = int(f["muscles"])
         self.options = coordination_options(part, options)
         self.paced = bool(self.options and self.options["paced"])
-        if objective and part != "voluntary":
-            raise BiolabError(f"objective=True trains the voluntary DNN on the static optimisation's objective; the "
-                              f"{part} DNN " + ("is always trained on it" if part == "coordination" else "is fitted to its labels"))
+        if objective and part == "coordination":
+            raise BiolabError("objective=True trains the voluntary or the reflex DNN on the static optimisation's "
+                              "objective; the coordination DNN is always trained on it")
+        if objective and part == "reflex" and base_model is None:
+            raise BiolabError("a reflex trained on the objective adjusts a voluntary DNN's activations: give the "
+                              "voluntary model (base_model) it was trained on the objective with")
         self.on_objective = part == "coordination" or bool(objective)
+        self.first_problem = 0      # the first recorded problem read (the hold's, for the reflex)
         if self.on_objective:
             self.task_weight = self.options["task_weight"] if self.options else 0.0
             self.log_loss = self.options["loss"] == "log" if self.options else True
             self.every, self.samples_per_row = int(f["factor_every"]), int(f["factor_steps"])
+            if part == "reflex":
+                self.first_problem = -(-self.first_step // self.every)
+                self.samples_per_row -= self.first_problem
             self.effort_weight, self.rest = float(attrs["teacher_effort_weight"]), float(attrs["teacher_tone"])
         if part == "coordination":
             self.num_features = 3 * int(f["dofs"]) + (self.num_outputs if self.paced else 0)
         else:
             self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
-        self.bounded = self.on_objective
+        # the reflex's output is an adjustment: it is not bounded, the activations it adjusts are
+        self.bounded = self.on_objective and part != "reflex"
         self.objective = self._objective if self.on_objective else None
         self.outputs = tuple(f"a_{m}" for m in attrs.get("muscles", range(self.num_outputs)))
         self.default_hidden = REFLEX_HIDDEN if part == "reflex" else VOLUNTARY_HIDDEN
@@ -187,7 +204,7 @@ class MotorData(ChunkedData):
 
     @property
     def title(self) -> str:
-        on = " (objective)" if self.on_objective and self.part == "voluntary" else ""
+        on = " (objective)" if self.on_objective and self.part != "coordination" else ""
         return f"{self.attrs['complex']} {'paced ' if self.paced else ''}{self.part}{on}"
 
     @cached_property
@@ -210,7 +227,8 @@ class MotorData(ChunkedData):
         """Inputs ``(m·S, F)`` and labels ``(m·S, M)`` float32 of chunk ``i``'s trials ``rows``;
         for a network trained on the objective (the coordination DNN's, the voluntary's with
         ``objective``) the samples are the K steps that recorded the problem, with its ``factor``
-        ``(m·K, D, M+1)``, ``limits`` ``(m·K, D, D)`` and ``task`` ``(m·K, 3, D)``."""
+        ``(m·K, D, M+1)``, ``limits`` ``(m·K, D, D)`` and ``task`` ``(m·K, 3, D)``; a reflex on
+        the objective reads the hold's K steps and adds the voluntary DNN's activations ``(m·K, M)``."""
         start, stop = self.bounds(i)
         pick = slice(None) if rows is None else rows
         if self.on_objective:
@@ -225,16 +243,29 @@ class MotorData(ChunkedData):
             return v, y
         x = np.asarray(self.group["reflex"][start:stop])[pick][:, steps]
         if self.base_model is not None:
-            import torch
-
-            with torch.no_grad():
-                y -= self.base_model(torch.from_numpy(v)).numpy()
+            y -= self._base(v)
         return x.reshape(-1, x.shape[-1]), y
 
+    def _base(self, voluntary: np.ndarray) -> np.ndarray:
+        """The base (voluntary) model's activations for voluntary inputs ``(N, F)``."""
+        import torch
+
+        with torch.no_grad():
+            return self.base_model(torch.from_numpy(np.ascontiguousarray(voluntary))).numpy()
+
     def _read_problems(self, start: int, stop: int, pick) -> tuple[np.ndarray, ...]:
-        every, K, M = slice(None, None, self.every), self.samples_per_row, self.num_outputs
+        K, M, k0 = self.samples_per_row, self.num_outputs, self.first_problem
+        every = slice(k0 * self.every, None, self.every)
         dofs = int(self.attrs["features"]["dofs"])
         voluntary = np.asarray(self.group["voluntary"][start:stop])[pick][:, every][:, :K]
+        problem = [np.asarray(self.group[k][start:stop])[pick][:, k0:] for k in ("factor", "limits", "task")]
+        problem = [a.reshape(-1, *a.shape[2:]) for a in problem]
+        if self.part == "reflex":
+            v = voluntary[..., :-M].reshape(-1, voluntary.shape[-1] - M)
+            base = self._base(v)
+            y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K].reshape(-1, M) - base
+            x = np.asarray(self.group["reflex"][start:stop])[pick][:, every][:, :K]
+            return (np.ascontiguousarray(x.reshape(-1, x.shape[-1])), np.ascontiguousarray(y), *problem, base)
         if self.part == "voluntary":
             inputs = [voluntary[..., :self.num_features]]
         else:
@@ -247,8 +278,7 @@ class MotorData(ChunkedData):
             y = np.asarray(self.group["desired"][start:stop])[pick][:, every][:, :K]
         x = np.concatenate(inputs, axis=-1).reshape(-1, self.num_features)
         y = y.reshape(-1, M)
-        problem = [np.asarray(self.group[k][start:stop])[pick] for k in ("factor", "limits", "task")]
-        return (np.ascontiguousarray(x), np.ascontiguousarray(y), *(a.reshape(-1, *a.shape[2:]) for a in problem))
+        return (np.ascontiguousarray(x), np.ascontiguousarray(y), *problem)
 
     def perturb(self, arrays, rng):
         """A paced coordination DNN's training samples with their current activations redrawn.
@@ -291,11 +321,15 @@ class MotorData(ChunkedData):
             value = value + self.task_weight * ((task @ residual.unsqueeze(-1)).squeeze(-1) ** 2).sum(-1)
         return value
 
-    def _objective(self, activation, label, factor, limits, task):
+    def _objective(self, activation, label, factor, limits, task, base=None):
         """The coordination DNN's ``objective``: :meth:`static_objective` relative to its value at
         the tone ``a = a_rest`` (module docstring), so the tone scores 1; with option ``loss``
         ``"log"`` the logarithm of that. ``label`` is not used: the network is not fitted to the
-        teacher's activations."""
+        teacher's activations. For the reflex, ``activation`` is its adjustment to ``base``, the
+        voluntary DNN's activations, and the objective is that of ``clip(base + activation, 0, 1)``,
+        what the controller applies."""
+        if base is not None:
+            activation = (base + activation).clamp(0.0, 1.0)
         tone = activation.new_full(activation.shape, self.rest)
         relative = (self.static_objective(activation, factor, limits, task)
                     / self.static_objective(tone, factor, limits, task).clamp_min(1e-12))
@@ -414,7 +448,7 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
         The coordination DNN's :func:`coordination_options` (``paced``, ``task_weight``).
     voluntary_objective
         Train the voluntary DNN on the static optimisation's objective instead of its labels
-        (:class:`MotorData`'s ``objective``).
+        (:class:`MotorData`'s ``objective``), and its reflex on the same objective.
     **kwargs
         :func:`~biolab.train.fit` options (``epochs``, ``batch``, ``lr``, ``net``, …), for both.
 
@@ -439,7 +473,8 @@ def fit_motor(dataset_dir, out_dir, reflex: bool = True, coordination: bool = Fa
     paths = ({"voluntary": fit(dataset_dir, out / "voluntary", eye="voluntary", objective=voluntary_objective, **kwargs)}
              if voluntary else {})
     if reflex and voluntary:
-        paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"], **kwargs)
+        paths["reflex"] = fit(dataset_dir, out / "reflex", eye="reflex", base_model=paths["voluntary"],
+                              objective=voluntary_objective, **kwargs)
     if coordination:
         paths["coordination"] = fit(dataset_dir, out / "coordination", eye="coordination",
                                     coordination_options=coordination_options, **kwargs)

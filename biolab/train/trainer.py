@@ -117,8 +117,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Motor coordination DNN only: ``{"paced": bool, "task_weight": float, "loss": str}``
         (:func:`biolab.train.motor.coordination_options`).
     objective
-        Motor voluntary DNN only: train it on the static optimisation's objective, as the
-        coordination DNN, instead of fitting its labels (:class:`biolab.train.MotorData`).
+        Motor voluntary DNN, or reflex with its ``base_model``: train it on the static
+        optimisation's objective, as the coordination DNN, instead of fitting its labels
+        (:class:`biolab.train.MotorData`).
 
     Returns
     -------
