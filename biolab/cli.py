@@ -127,7 +127,7 @@ def cmd_onv(args) -> None:
 def cmd_demo(args) -> None:
     from .demo import run_demo
 
-    run_demo(args.output, spp=args.spp, seed=args.seed, balls=args.balls, scale=args.scale)
+    run_demo(args.output, spp=args.spp, seed=args.seed, balls=args.balls, scale=args.scale, motor=args.motor)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -171,10 +171,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=int, default=16)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--balls", type=int, default=10, help="cannon shots (default 10; 0: no cannon)")
+    from .cannon.cli import MOTOR_SOURCES
     from .cannon.models import SCALES
 
     p.add_argument("--scale", default="default", choices=tuple(SCALES),
                    help="recipe of the cannon's cached networks (default: made on the first run, ~15 min)")
+    p.add_argument("--motor", default="networks", choices=MOTOR_SOURCES,
+                   help="the cannon's muscles: the shipped motor DNNs (default) or the static optimisation's teachers")
     p.set_defaults(func=cmd_demo)
 
     import importlib

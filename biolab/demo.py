@@ -6,8 +6,9 @@ What ``make demo`` runs: the paper's Fig. 4 (both retinas' photoreceptors); for 
 activation, beside both retinas (Figs. 7-8); and the cannon demo (Fig. 8, :mod:`biolab.cannon`):
 balls shot at the seated human, who sees them only through its retinas, foveates them with its
 networks and intercepts them with its limbs, into ``out/cannon/`` (metrics, tables, a video).
-The cannon's networks are made on the first run (at the reduced scale of
-:data:`biolab.cannon.models.RECIPE`) and cached (:func:`biolab.cannon.models.default_models`).
+The cannon's foveation networks are made on the first run (at the reduced scale of
+:data:`biolab.cannon.models.RECIPE`) and cached (:func:`biolab.cannon.models.default_models`);
+its motor networks ship with the lab (:func:`biolab.cannon.models.shipped_motor_models`).
 """
 
 from __future__ import annotations
@@ -26,9 +27,11 @@ from .viz import plot_layouts, save_png
 RAISED_LEFT_ARM = {"shoulder_elv_l": 100, "elv_angle_l": 70, "elbow_flexion_l": 90}
 
 
-def run_demo(output="out", spp: int = 16, seed: int = 0, balls: int = 10, scale: str = "default") -> list[Path]:
+def run_demo(output="out", spp: int = 16, seed: int = 0, balls: int = 10, scale: str = "default",
+             motor: str = "networks") -> list[Path]:
     """Render the bundled scenes with two paper-default eyes, the body, and run the cannon
-    (``balls`` shots, models of ``scale``); return the files written."""
+    (``balls`` shots, foveation models of ``scale``, muscles driven by ``motor``: the shipped
+    motor DNNs or the teachers, :func:`biolab.cannon.cli.cannon_run`); return the files written."""
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
     left, right = Binocular(seed=seed)
@@ -48,7 +51,7 @@ def run_demo(output="out", spp: int = 16, seed: int = 0, balls: int = 10, scale:
     if balls:
         from .cannon.cli import cannon_run
 
-        report = cannon_run(out / "cannon", balls, seed=seed, scale=scale)
+        report = cannon_run(out / "cannon", balls, seed=seed, scale=scale, motor=motor)
         tqdm.write(f"cannon: {report!r}")
         written += [out / "cannon" / name for name in ("metrics.json", "shots.csv", "frames.csv", "cannon.gif")]
     print("wrote " + ", ".join(str(p) for p in written))

@@ -1,7 +1,8 @@
 """Where the lab's data folders are, in a source checkout and in an installed wheel.
 
-The wheel carries ``plugins/`` and ``scenes/`` inside the package (``biolab/plugins``,
-``biolab/scenes``); a checkout (or an editable install) keeps them at the repository root.
+The wheel carries ``plugins/``, ``scenes/`` and ``models/`` inside the package
+(``biolab/plugins``, ``biolab/scenes``, ``biolab/models``); a checkout (or an editable install)
+keeps them at the repository root.
 """
 
 from __future__ import annotations
@@ -24,6 +25,11 @@ def plugins_dir() -> Path:
 def scenes_dir() -> Path:
     """The folder of the lab's Mitsuba XML scenes."""
     return _data_dir("scenes")
+
+
+def models_dir() -> Path:
+    """The folder of the trained networks that ship with the lab (``models/README.md``)."""
+    return _data_dir("models")
 
 
 def scene_path(name: str) -> Path:

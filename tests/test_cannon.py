@@ -615,7 +615,8 @@ def test_a_limbs_reflex_dnn_adjusts_its_voluntary_dnn_once_the_plan_has_ended(tm
 
     data = synthesize_motor(tmp_path / "arm", 2, MotorSynthConfig(complex="right_arm", chunk=1, duration=0.1, settle=0.12),
                             progress=False, body=body)
-    paths = fit_motor(data, tmp_path / "run", voluntary_objective=True, epochs=1, net={"hidden": [8]},
+    # He-normal output layers: a reflex started at zero may keep "no adjustment" after one epoch
+    paths = fit_motor(data, tmp_path / "run", voluntary_objective=True, epochs=1, net={"hidden": [8], "zero_output": False},
                       val_fraction=0.5, progress=False)
     arm, reflex = load_model(paths["voluntary"]), load_model(paths["reflex"])
     loop = CannonLoop(None, None, seed=0, body=body, limbs=[arm], reflexes=[reflex])
@@ -737,3 +738,43 @@ def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, 
     # float32, the limb vision networks run in a stack of their own: any widths
     _, cues = Foveation(left, right, int8=False, limb_vision=narrow).see(seen[0][0])
     assert sorted(cues) == ["left_leg", "right_arm"] and all(v.shape == (3,) for v in cues.values())
+
+
+def test_the_shipped_motor_networks_fit_this_body_and_drive_the_cannon_by_default(tmp_path, body, tiny_models):
+    """``models/motor`` holds a voluntary and a reflex DNN per complex, each pair trained together on
+    this body's muscles; ``cannon_run`` gives them every complex it is not given a network for
+    (``motor="networks"``, the default), the teachers with ``motor="teachers"``; a file trained on
+    other muscles is refused in one line."""
+    from biolab.cannon import CannonLoop, networks_online
+    from biolab.cannon.cli import cannon_run
+    from biolab.cannon.models import MOTOR_COMPLEXES, shipped_motor_models
+    from biolab.train import load_model
+    from biolab.train.model_file import trained_for
+
+    paths = shipped_motor_models()
+    assert tuple(paths) == MOTOR_COMPLEXES
+    models = {c: tuple(load_model(p) for p in pair) for c, pair in paths.items()}
+    for c, (voluntary, reflex) in models.items():
+        assert trained_for(voluntary) == ("voluntary", c) and trained_for(reflex) == ("reflex", c)
+        assert reflex.meta["config"]["base_model_digest"] == voluntary.digest
+    loop = CannonLoop(None, None, body=body, neck=models["neck"][0], limbs=[models[c][0] for c in MOTOR_COMPLEXES[1:]],
+                      reflexes=[m[1] for m in models.values()])
+    assert networks_online(loop.config)["paper_dnns"] == 10
+    other = load_model(paths["left_arm"][0])
+    other.meta["dataset_attrs"]["muscles"][3] = "SUPSP_x"
+    with pytest.raises(BiolabError, match="trained on another body's left_arm muscles \\(SUPSP_x where this body has SUPSP_l\\)"):
+        CannonLoop(None, None, body=body, limbs=[other])
+    with pytest.raises(BiolabError, match="missing"):
+        shipped_motor_models(tmp_path)
+    # cannon_run: the shipped networks where none is given, the teachers on request
+    report = cannon_run(tmp_path / "nets", 1, *tiny_models, video=(), progress=False,
+                        reflexes=[paths["left_arm"][1]])        # a complex given its reflex alone
+    assert report.summary()["networks_online"]["paper_dnns"] == 12
+    config = json.loads((tmp_path / "nets" / "config.json").read_text())
+    assert sorted(config["reflexes"]) == sorted(MOTOR_COMPLEXES) and config["neck"] == "voluntary DNN"
+    assert len(config["models"]) == 12 and len(set(config["models"])) == 12
+    report = cannon_run(tmp_path / "teachers", 1, *tiny_models, video=(), progress=False, motor="teachers")
+    assert report.summary()["networks_online"] == {"foveation": 2, "limb_vision": 0, "voluntary": 0, "reflex": 0,
+                                                   "coordination": 0, "paper_dnns": 2}
+    with pytest.raises(BiolabError, match="--motor 'none' is not one of networks, teachers"):
+        cannon_run(tmp_path / "x", 1, *tiny_models, motor="none")

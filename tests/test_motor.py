@@ -313,6 +313,45 @@ def test_a_reflex_trained_on_the_objective_lowers_the_hold_objective_of_its_volu
             epochs=31, batch=16, val_fraction=0.34, patience=30, lr=3e-3, progress=False, resume=True)
 
 
+def test_a_reflex_on_the_objective_starts_from_no_adjustment_and_keeps_it_unless_an_epoch_does_better(dataset, tmp_path):
+    """The objective reflex's output layer and output mean start at zero, the zero network is epoch
+    0 of the run, and an epoch that does no better (here: step size 0) leaves it the model file;
+    a run checkpointed before ``zero_output`` existed still resumes."""
+    import torch
+
+    from biolab.train.checkpoint import load_checkpoint, save_checkpoint
+
+    voluntary = fit(dataset, tmp_path / "v", eye="voluntary", objective=True, net={"hidden": [16]}, epochs=1,
+                    batch=64, val_fraction=0.34, progress=False)
+    reflex = fit(dataset, tmp_path / "r", eye="reflex", base_model=voluntary, objective=True, net={"hidden": [16]},
+                 epochs=1, batch=64, val_fraction=0.34, lr=0.0, progress=False)
+    model = load_model(reflex)
+    assert model.meta["config"]["net"]["zero_output"] and model.meta["best"]["epoch"] == 0
+    data = MotorData(dataset, "reflex", base_model=load_model(voluntary), objective=True)
+    x = torch.from_numpy(data.read_chunk(0)[0])
+    with torch.no_grad():
+        assert torch.count_nonzero(model(x)) == 0
+    assert torch.count_nonzero(model.out_mean) == 0 and (model.out_scale > 0).all()
+    log = (tmp_path / "r" / "log.csv").read_text().splitlines()
+    assert len(log) == 2 and log[1].split(",")[4] == "False"
+    # a network fitted to labels starts as before, and so does a run recorded without the key
+    assert not load_model(voluntary).meta["config"]["net"]["zero_output"]
+    ckpt = load_checkpoint(tmp_path / "v" / "checkpoint.pt")
+    del ckpt["config"]["net"]["zero_output"]
+    save_checkpoint(tmp_path / "v" / "checkpoint.pt", ckpt)
+    fit(dataset, tmp_path / "v", eye="voluntary", objective=True, net={"hidden": [16]}, epochs=2, batch=64,
+        val_fraction=0.34, progress=False, resume=True)
+    assert len((tmp_path / "v" / "log.csv").read_text().splitlines()) == 3
+    # the reflex records its voluntary DNN's weights; the policy refuses it beside another one
+    from biolab.control import NetworkPolicy
+
+    assert model.meta["config"]["base_model_digest"] == data.base_model.digest
+    NetworkPolicy(data.base_model, model)
+    with pytest.raises(BiolabError, match="trained beside another voluntary DNN"):
+        NetworkPolicy(load_model(fit(dataset, tmp_path / "v1", eye="voluntary", objective=True, net={"hidden": [16]},
+                                     epochs=1, batch=64, val_fraction=0.34, seed=1, progress=False)), model)
+
+
 def test_a_paced_coordination_dnn_chooses_within_one_step_of_activation_dynamics(body, dataset, tmp_path):
     """A paced coordination DNN reads the current activations and gives the next step's within
     the reach of MuJoCo's activation dynamics; there the teacher's bounded activations are the

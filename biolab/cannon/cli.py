@@ -5,12 +5,15 @@ from __future__ import annotations
 #: Balls and recorded shots of ``biolab run cannon`` (and of the main job).
 DEFAULT_BALLS = 10
 DEFAULT_VIDEO = (0,)
+#: What drives the muscles of the complexes not given a network (``--motor``): the shipped
+#: voluntary and reflex DNNs (the default), or the static optimisation's teachers.
+MOTOR_SOURCES = ("networks", "teachers")
 
 
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None, limbs=(), reflexes=(), limb_vision=()):
+               neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks"):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
@@ -20,22 +23,42 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     model files, each in place of its limb's teacher (its ``limbs``); ``reflexes``: reflex DNNs' model
     files, each beside its complex's voluntary DNN (its ``reflexes``); ``limb_vision``: limb vision
     DNNs' model files (``biolab train limb``), run with the foveation networks and
-    fused into the ball's tracking (its ``limb_vision``). Returns the
-    :class:`~biolab.cannon.run.CannonReport`.
+    fused into the ball's tracking (its ``limb_vision``). ``motor``: ``"networks"`` (default)
+    drives every complex that ``neck``, ``limbs`` and ``reflexes`` leave out by the voluntary and
+    reflex DNNs that ship with the lab (:func:`~biolab.cannon.models.shipped_motor_models`; a
+    complex given only a reflex gets the shipped voluntary DNN), ``"teachers"`` by the static
+    optimisation's teachers. Returns the :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
     from ..eval import LimbVision
     from ..train import load_model
+    from ..train.model_file import trained_for
     from .loop import DEFAULTS, CannonLoop, check_models
-    from .models import default_models
+    from .models import default_models, shipped_motor_models
     from .run import run_cannon
 
     if (left is None) != (right is None):
         raise BiolabError("cannon: give both --left and --right model files, or neither (the cached defaults)")
+    if motor not in MOTOR_SOURCES:
+        raise BiolabError(f"cannon: --motor {motor!r} is not one of {', '.join(MOTOR_SOURCES)}")
     # the motor models first: a wrong path is refused before the default eyes are made
     neck_model = None if neck is None else load_model(neck)
     limb_models = [load_model(path) for path in limbs]
     reflex_models = [load_model(path) for path in reflexes]
+    if motor == "networks":
+        limbs, reflexes = list(limbs), list(reflexes)
+        driven = {trained_for(m)[1] for m in [neck_model, *limb_models] if m is not None}
+        adjusted = driven | {trained_for(m)[1] for m in reflex_models}
+        for name, (voluntary, reflex) in shipped_motor_models().items():
+            if name not in driven:
+                if name == "neck":
+                    neck, neck_model = voluntary, load_model(voluntary)
+                else:
+                    limbs.append(voluntary)
+                    limb_models.append(load_model(voluntary))
+            if name not in adjusted:
+                reflexes.append(reflex)
+                reflex_models.append(load_model(reflex))
     vision = LimbVision([load_model(path) for path in limb_vision]) if limb_vision else None
     if left is None:
         left, right = default_models(scale, progress=progress)
@@ -61,7 +84,8 @@ def cmd_run_cannon(args) -> None:
         report = cannon_run(args.output, args.balls, args.left, args.right, seed=args.seed, video=video,
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
                             scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
-                            limbs=args.limb or (), reflexes=args.reflex or (), limb_vision=args.limb_vision or ())
+                            limbs=args.limb or (), reflexes=args.reflex or (), limb_vision=args.limb_vision or (),
+                            motor=args.motor)
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -101,6 +125,9 @@ def add_commands(sub) -> None:
     p.add_argument("--reflex", metavar="MODEL", action="append",
                    help="a reflex DNN (reflex/model.pt of `biolab train motor --voluntary-objective`) beside its "
                         "complex's voluntary DNN (--neck or --limb): its adjustment once the plan has ended; once per complex")
+    p.add_argument("--motor", default="networks", choices=MOTOR_SOURCES,
+                   help="what drives the complexes that --neck, --limb and --reflex leave out: the voluntary and reflex "
+                        "DNNs shipped in models/motor (default) or the static optimisation's teachers")
     p.add_argument("--limb-vision", metavar="MODEL", action="append",
                    help="a limb vision DNN (model.pt of `biolab train limb`, e.g. --front luminance), run with the foveation "
                         "networks; its estimate of the ball joins the tracker; once per limb and eye")

@@ -1,4 +1,5 @@
-"""The cannon's default networks: synthesized and trained on first use, cached, reused.
+"""The cannon's default networks: foveation networks made on first use, cached, reused; motor
+networks shipped with the lab.
 
 The main job (``make demo``) needs foveation networks that see the body scene. None ship with
 the lab (nothing downloads at run time), so :func:`default_models` makes them at a reduced
@@ -11,6 +12,13 @@ where ``key`` is the digest of the recipe together with the body scene's digest:
 recipe, body or bridge makes (and caches) new networks, and the old ones are left alone.
 Synthesis and training are both resumable, so an interrupted first run continues where it was
 stopped.
+
+The motor networks, a voluntary and a reflex DNN per complex, ship in ``models/motor/``
+(:func:`shipped_motor_models`; provenance and recipe in ``models/README.md``): they depend on the
+body alone, not on the retinas or the scene, and their data (teacher reaches and head turns with
+the static optimisation) took hours on this lab's 2 cores, beyond the first run's 20 minutes.
+Each file records its complex's muscle names; a body whose muscles differ refuses them
+(:func:`biolab.control.policy.check_motor_model`).
 """
 
 from __future__ import annotations
@@ -90,6 +98,31 @@ def default_models(recipe: dict | str = RECIPE, root=None, progress: bool = True
     paths = tuple(Path(fit(data, home / eye, eye=eye, progress=progress, **recipe["train"]))
                   for eye in ("left", "right"))
     done.write_text(json.dumps({"recipe": recipe, "models": [str(p) for p in paths]}, indent=1))
+    return paths
+
+
+#: The complexes whose motor networks ship with the lab, in the order the loop is given them.
+MOTOR_COMPLEXES = ("neck", "left_arm", "right_arm", "left_leg", "right_leg")
+
+
+def shipped_motor_models(root=None) -> dict[str, tuple[Path, Path]]:
+    """The motor networks that ship with the lab: ``{complex: (voluntary, reflex)}`` model files.
+
+    Parameters
+    ----------
+    root:
+        The folder of ``<complex>/voluntary.pt`` and ``<complex>/reflex.pt`` (default
+        ``models/motor`` of :func:`biolab.resources.models_dir`).
+    """
+    from ..errors import BiolabError
+    from ..resources import models_dir
+
+    root = Path(root) if root is not None else models_dir() / "motor"
+    paths = {c: (root / c / "voluntary.pt", root / c / "reflex.pt") for c in MOTOR_COMPLEXES}
+    missing = [str(p) for pair in paths.values() for p in pair if not p.is_file()]
+    if missing:
+        raise BiolabError(f"the shipped motor networks are missing ({', '.join(missing)}): restore models/ from the "
+                          "repository, or run with --motor teachers")
     return paths
 
 

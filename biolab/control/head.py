@@ -249,7 +249,8 @@ class HeadController:
             self.start_time = data.time
             self.held = None
         self.gaze, self.goal = g, goal
-        self.teacher.rest = neck_posture(self.body, goal, self._scratch)
+        if not isinstance(self.policy, NetworkPolicy):   # the teacher's posture term; a voluntary DNN has none
+            self.teacher.rest = neck_posture(self.body, goal, self._scratch)
 
     def reference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The turn's orientation (3×3), angular velocity and acceleration (world) ``t`` s after its start."""

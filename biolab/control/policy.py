@@ -87,6 +87,12 @@ def check_motor_model(model, features: MotorFeatures, complex: str, kind: str = 
     if model.in_mean.shape[0] != inputs:
         raise BiolabError(f"the {complex} {kind} DNN takes {model.in_mean.shape[0]} inputs, this body's {complex} "
                           f"{inputs} (another body or muscle resolution?); {hint}")
+    trained_muscles = model.meta.get("dataset_attrs", {}).get("muscles")
+    names = [mujoco.mj_id2name(features.model, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)) for a in features.actuators]
+    if trained_muscles is not None and list(trained_muscles) != names:
+        other = next(f"{a} where this body has {b}" for a, b in zip(list(trained_muscles) + [None] * len(names),
+                                                                   names + [None] * len(trained_muscles)) if a != b)
+        raise BiolabError(f"the {complex} {kind} DNN was trained on another body's {complex} muscles ({other}); {hint}")
     return model
 
 
@@ -134,11 +140,16 @@ class NetworkPolicy:
     ----------
     voluntary, reflex
         Loaded models (:func:`biolab.train.load_model`) taking raw inputs; ``reflex`` optional.
+        A reflex adjusts the voluntary DNN it was trained beside: one trained beside another
+        (its recorded ``base_model_digest``, or for older files the digest of its recorded
+        ``base_model`` file where that still exists) is refused.
     """
 
     def __init__(self, voluntary, reflex=None):
         import torch
 
+        if reflex is not None:
+            _check_pair(voluntary, reflex)
         self.voluntary, self.reflex, self._torch = voluntary, reflex, torch
 
     def reset(self) -> None:
@@ -159,6 +170,22 @@ class NetworkPolicy:
                 r = torch.from_numpy(f.reflex(data, held).astype(np.float32))[None]
                 a = a + self.reflex(r)[0].double().numpy()
         return a
+
+
+def _check_pair(voluntary, reflex) -> None:
+    """Refuse, in one line, a reflex trained beside another voluntary DNN (:class:`NetworkPolicy`)."""
+    from pathlib import Path
+
+    config = getattr(reflex, "meta", {}).get("config", {})
+    want, path = config.get("base_model_digest"), config.get("base_model")
+    if want is None and path is not None and Path(path).is_file():
+        from ..train import load_model
+
+        want = load_model(path).digest
+    if want is not None and getattr(voluntary, "digest", want) != want:
+        raise BiolabError(f"this reflex DNN was trained beside another voluntary DNN (weights {want}, "
+                          f"recorded file {path}), not the one given (weights {voluntary.digest}); "
+                          "give each reflex the voluntary model its run trained it with")
 
 
 class CoordinationPolicy:

@@ -147,3 +147,17 @@ class ScaledNet(nn.Module):
         """The parameter-free stages, as stored in a model file."""
         scaling = {"front": self.front.name, "knee": self.knee, "bounded": self.bounded}
         return scaling if self.pace is None else {**scaling, "pace": self.pace}
+
+    @property
+    def digest(self) -> str:
+        """16 hex digits of SHA-256 over the weights and scaling (names, shapes, float32 values):
+        the same for copies of a model file, different for any other training (a reflex records
+        its voluntary DNN's, :class:`~biolab.control.NetworkPolicy` checks the pair)."""
+        import hashlib
+
+        h = hashlib.sha256()
+        for name, tensor in sorted(self.state_dict().items()):
+            t = tensor.detach().cpu().float().contiguous()
+            h.update(f"{name}{tuple(t.shape)}".encode())
+            h.update(t.numpy().tobytes())
+        return h.hexdigest()[:16]

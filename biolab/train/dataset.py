@@ -73,10 +73,15 @@ class ChunkedData:
     #: ``pace``: within one time step's reach of the activations the inputs end with
     #: (:class:`~biolab.nets.ScaledNet`'s ``pace``; ``None``: not paced); ``options``: the
     #: network's options recorded in the training configuration (a coordination DNN's).
+    #: ``zero_output``: the default network starts with its output layer (and the labels' mean)
+    #: at zero, its output at 0 whatever the input (a reflex's "no adjustment"). ``base_model``:
+    #: the loaded model whose output the labels are relative to (a reflex's voluntary DNN).
     objective = None
+    base_model = None
     bounded = False
     pace = None
     options = None
+    zero_output = False
 
     def informative(self, x: np.ndarray) -> np.ndarray:
         """Which input rows can predict their labels (validation counts only those): all."""

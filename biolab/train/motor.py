@@ -26,7 +26,10 @@ DNN's input is the stored voluntary state without its last M values, the current
   ``base_model``) the reflex is trained as that voluntary DNN is: at the hold's steps that recorded
   the static optimisation's problem, the loss is the same log objective of the activations the
   controller applies, ``clip(voluntary + reflex, 0, 1)``, the voluntary DNN frozen. The labels'
-  residual only sets the output scaling. Why: a voluntary DNN trained on the objective does not
+  residual only sets the output scaling (its spread about zero). The reflex starts from no
+  adjustment (its output layer at zero, ``ChunkedData.zero_output``) and the training keeps that
+  start as its epoch 0, so the reflex it returns never scores worse on the validation hold than
+  its voluntary DNN alone. Why the objective: a voluntary DNN trained on the objective does not
   imitate the labels (it spends about 80% of the teacher's effort), so the labels' residual is
   the difference between two solutions, not an error to correct. A reflex fitted to it made the
   right arm's reaches worse: 5.7 cm against 1.8 cm without it (README, motor networks). On the
@@ -191,6 +194,10 @@ class MotorData(ChunkedData):
             self.num_features = int(f[part]) - (self.num_outputs if part == "voluntary" else 0)
         # the reflex's output is an adjustment: it is not bounded, the activations it adjusts are
         self.bounded = self.on_objective and part != "reflex"
+        # On the objective a reflex starts from no adjustment, its voluntary DNN's own score: from
+        # He-normal weights the legs' reflexes never got below doing nothing in 10 epochs
+        # (validation hold objective 1.6-2.7% above their voluntary DNN's).
+        self.zero_output = part == "reflex" and self.on_objective
         self.objective = self._objective if self.on_objective else None
         self.outputs = tuple(f"a_{m}" for m in attrs.get("muscles", range(self.num_outputs)))
         self.default_hidden = REFLEX_HIDDEN if part == "reflex" else VOLUNTARY_HIDDEN

@@ -81,6 +81,9 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
     net
         :class:`~biolab.nets.VisionDNN` keywords (``hidden``, ``activation``, ``init``); the input
         and output sizes come from the data; ``seed`` defaults to ``seed``. Default: the paper's.
+        ``zero_output=True`` starts the output layer at zero and the labels' scaling about zero
+        (the network's output 0 at first); the zero network is then epoch 0 of the run, the model
+        file until an epoch beats it. Default: the dataset's ``zero_output`` (an objective reflex's).
     epochs, batch, lr, lr_decay, seed, patience, min_delta, val_fraction
         Upper bound on epochs; global batch size; Adam step size; Keras-style inverse-time decay
         of the step size per update (0: constant; with ``lr_schedule="inverse_time"``); seed of
@@ -172,13 +175,14 @@ def _config(kw, data: ChunkedData) -> dict:
         raise BiolabError(f"unknown step-size schedule {kw['lr_schedule']!r}; choose one of {', '.join(LR_SCHEDULES)}")
     check_range("training", "min_delta", kw["min_delta"], 0.0, 1.0)
     net = dict(hidden=list(data.default_hidden), activation="relu", init="he_normal",
-               seed=int(kw["seed"]))
+               seed=int(kw["seed"]), zero_output=bool(data.zero_output))
     unknown = set(kw["net"] or {}) - set(net)
     if unknown:
         raise BiolabError(f"unknown network option(s) {', '.join(sorted(unknown))}; "
                           f"allowed: {', '.join(net)}")
     net.update(kw["net"] or {})
     net["hidden"] = [int(h) for h in net["hidden"]]
+    net["zero_output"] = bool(net["zero_output"])
     check_range("training", "label_knee", kw["label_knee"], 0.0, None)
     if data.bounded and kw["label_knee"]:
         raise BiolabError(f"{data.title} outputs are bounded activations: no label knee applies (give label_knee=0)")
@@ -196,6 +200,7 @@ def _config(kw, data: ChunkedData) -> dict:
                 patience=int(kw["patience"]), min_delta=float(kw["min_delta"]),
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
                 base_model=kw["base_model"],
+                base_model_digest=None if data.base_model is None else data.base_model.digest,
                 coordination_options=data.options, objective=bool(kw["objective"]))
 
 
@@ -208,17 +213,19 @@ def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
                           "(resume=True) to continue it, or choose another output folder")
     old = {**_LEGACY, **ckpt["config"]}
     old["coordination_options"] = recorded_options(old["coordination_options"])
-    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k)) != json.dumps(cfg.get(k))]
+    old["net"] = {"zero_output": False, **old["net"]}
+    diff = [k for k in _RESUME_KEYS if json.dumps(old.get(k), sort_keys=True) != json.dumps(cfg.get(k), sort_keys=True)]
     if diff:
         raise BiolabError(f"{out} holds a run with another configuration ({', '.join(diff)} differ); "
                           "choose another output folder to train this one")
     return ckpt
 
 
-def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 0.0) -> dict:
+def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 0.0,
+                     zero_output: bool = False) -> dict:
     """Per-feature input mean and scale, and per-output mean and spread, in one streamed pass,
     of the ``front``'s outputs and of the labels compressed by ``knee`` (what the network sees
-    and learns).
+    and learns); with ``zero_output`` the outputs are scaled about zero (mean 0, their RMS).
 
     Where the data say so (``shared_input_scale``: ONVs) the inputs share one scale, the
     root-mean-square of the per-photoreceptor spreads: scaling each photoreceptor by its own
@@ -249,6 +256,8 @@ def _standardization(data: ChunkedData, rows, front: str = "raw", knee: float = 
         in_scale = np.maximum(std, max(0.01 * std.mean(), 1e-8))
     if data.bounded:       # a logistic output: the network's raw output is the logit itself
         tmean, tstd = np.zeros_like(tmean), np.ones_like(tstd)
+    elif zero_output:      # a zero output layer must mean an output of 0: scale about zero
+        tmean, tstd = np.zeros_like(tmean), np.sqrt(t2 / count)
     return dict(in_mean=mean, in_scale=in_scale,
                 out_mean=tmean, out_scale=np.maximum(tstd, 1e-6))
 
@@ -309,9 +318,12 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     val = ChunkStream(data, split.val, max(cfg["batch"], 1024), shuffle=False,
                       buffer_chunks=cfg["buffer_chunks"])
     stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(
-        data, split.train, cfg["front"], cfg["label_knee"]).items()}
+        data, split.train, cfg["front"], cfg["label_knee"], cfg["net"]["zero_output"]).items()}
     dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
+    if cfg["net"]["zero_output"]:
+        last = [m for m in dnn.layers if isinstance(m, torch.nn.Linear)][-1]
+        torch.nn.init.zeros_(last.weight), torch.nn.init.zeros_(last.bias)
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
                       front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded, pace=data.pace).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])
@@ -345,6 +357,11 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         (out / "config.json").write_text(json.dumps(cfg, indent=1))
     bar = tqdm(total=cfg["epochs"], initial=len(history), desc=f"train {eye}", unit="epoch",
                disable=not (progress and ctx.main), dynamic_ncols=True)
+    if cfg["net"]["zero_output"] and not history:
+        # epoch 0, the zero output's score: a later epoch is kept only if it does better
+        best = {"val_mse": _validate(model, val, ctx, dev), "epoch": 0}
+        if ctx.main:
+            save_model(out / "model.pt", model, {**meta, "best": best, "epochs_run": 0, "stopped": None})
     first = len(history)
     for epoch in range(first, cfg["epochs"]):
         if stopped:
