@@ -255,7 +255,10 @@ class CannonLoop:
         voluntary DNN (in ``neck`` or ``limbs``): once the complex's plan has ended, the reflex's
         adjustment, from the muscles' strains against their lengths then, is added to the voluntary
         DNN's activations, as in its training data (:class:`~biolab.control.NetworkPolicy`). A
-        replanned reach starts a new plan and a new reference.
+        replanned reach starts a new plan and a new reference. The loop itself defaults to the
+        teachers; ``biolab run cannon`` and the main job give it the motor networks that ship
+        with the lab (:func:`~biolab.cannon.models.shipped_motor_models`) for every complex not
+        given one.
     limb_vision:
         A :class:`biolab.eval.LimbVision` (limb vision DNNs of any limbs and eyes, with the
         foveation networks' front and retina), run in the foveation networks' stack every frame.
