@@ -15,10 +15,8 @@ Variants, in the same process, interleaved round by round (medians):
   vertices posed in numpy, loaded with ``mi.load_dict`` and rendered by the same sensor;
 * ``full_mesh``: the bridge at full resolution (MuJoCo's meshes, no decimation);
 * ``top_level``: the bridge's decimated mesh in the scene's top-level BVH (``nested_bvh=False``);
-* ``unfrozen``: the bridge as shipped, its retinas rendered by a plain
-  :class:`~biolab.render.RetinaRenderer` (``mi.render`` traced every frame);
 * ``bridge``: the bridge as shipped (:data:`biolab.bridge.DEFAULTS`: decimated to a triangle
-  budget, one mesh in a nested BVH, one pose kernel; its renderer frozen, ``dr.freeze``).
+  budget, one mesh in a nested BVH, one pose kernel).
 
 For ``bridge`` the frame is also split into its pose sync (kernel + BVH rebuild) and render.
 Reported: median and fastest ms per frame, median CPU ms per frame of the process (all Dr.Jit
@@ -145,17 +143,12 @@ def run(spp: int = 1, frames: int = 20, rounds: int = 5, quick: bool = False) ->
                "top_level": BodyScene(model, data, body.geom_parts, nested_bvh=False),
                "full_mesh": BodyScene(model, data, body.geom_parts, mesh_triangles=None)}
     naive = Naive(body, bridges["bridge"], spp)
-    from biolab.render import RetinaRenderer
-
-    plain = RetinaRenderer(bridges["bridge"].scene, body.eyes(), spp=spp)
     work = {name: (lambda b=b: b.render(body.eyes(), spp=spp, seed=1)) for name, b in bridges.items()}
     work["naive"] = lambda: naive.frame(body.eyes(), 1)
-    work["unfrozen"] = lambda: (bridges["bridge"].sync(), plain.render(body.eyes(), seed=1))
     out = {"benchmark": "bridge", "variant": variant, "spp": spp, "quick": quick,
            **common.drjit_host(), "bar_ms": BAR_MS,
            "photoreceptors_per_eye": body.eyes()[0].retina.n,
-           "triangles": {**{n: int(b.meshes.n_faces) for n, b in bridges.items()},
-                         "unfrozen": int(bridges["bridge"].meshes.n_faces)},
+           "triangles": {n: int(b.meshes.n_faces) for n, b in bridges.items()},
            "geoms": int(len(bridges["bridge"].geoms))}
     for fn in work.values():  # first call: kernels compile, renderers are made
         move()
@@ -204,8 +197,7 @@ def run(spp: int = 1, frames: int = 20, rounds: int = 5, quick: bool = False) ->
                                            ("sync_cpu_ms", sync_cpu), ("render_cpu_ms", render_cpu))}
     med = {n: v["median"] for n, v in out["ms_per_frame"].items()}
     out["naive_over_bridge"] = round(med["naive"] / med["bridge"], 1)
-    out["unfrozen_over_bridge"] = round(med["unfrozen"] / med["bridge"], 3)
-    del bridges, naive, work, plain
+    del bridges, naive, work
     out["lighting_noise"] = lighting_noise(body, spp, seeds=2 if quick else 16, reference_spp=64 if quick else 1024)
     out["pass"] = bool(med["bridge"] <= BAR_MS)
     out["load_avg"] = common.load_avg()
@@ -217,7 +209,7 @@ def table(res: dict) -> str:
     lines = ["| variant | triangles | ms/frame, median | fastest | CPU ms/frame | naive / variant | kernels compiled |",
              "|---|---|---|---|---|---|---|"]
     naive = res["ms_per_frame"]["naive"]["median"]
-    for name in ("naive", "full_mesh", "top_level", "unfrozen", "bridge"):
+    for name in ("naive", "full_mesh", "top_level", "bridge"):
         r = res["ms_per_frame"][name]
         tri = res["triangles"].get(name, res["triangles"]["full_mesh"])
         lines.append(f"| {name} | {tri:,} | {r['median']:.2f} | {r['min']:.2f} | {r['cpu_median']:.2f} | "

@@ -271,30 +271,6 @@ def test_new_poses_and_activations_reuse_the_kernels(scene):
         scene.set_activation(None)
 
 
-def test_the_frozen_renderer_gives_the_plain_renderers_onvs(scene):
-    """``BodyScene.renderer`` renders through ``dr.freeze``: its replays follow the scene's new
-    vertices and colours and the eyes' new poses, bit for bit what a plain renderer gives."""
-    from biolab.render import RetinaRenderer
-
-    model, data = scene.model, scene.data
-    view = eyes(model, data, phi=-20)
-    plain = RetinaRenderer(scene.scene, view, spp=1)
-    frames = []
-    try:
-        for k, (angle, act, phi) in enumerate(((30, 0.2, -20), (60, 0.7, -30), (90, 1.0, -10))):
-            raise_arm(model, data, angle)
-            scene.set_activation({"left_arm": act})
-            view = eyes(model, data, phi=phi)
-            frozen = scene.render(view, spp=1, seed=k).onv
-            plain.set_eyes(view)
-            np.testing.assert_array_equal(frozen, plain.render(seed=k).onv)
-            frames.append(frozen)
-    finally:
-        scene.set_activation(None)
-    assert scene.renderer(view)._frozen is not None and plain._frozen is None
-    assert not np.array_equal(frames[0], frames[1]) and not np.array_equal(frames[1], frames[2])
-
-
 def test_activation_scales_the_part_colour(scene):
     from biolab.bridge.colors import DIM, part_color
 

@@ -12,8 +12,7 @@ frame then costs:
    into the mesh's ``vertex_positions``; Mitsuba then rebuilds the Embree BVH of the one mesh,
    which sits in a shape group (a nested BVH, built at Embree's default quality: up to 2.6x
    faster than the "high" quality of Mitsuba's top-level BVH);
-2. the render of both retinas (``biolab.render.RetinaRenderer``, one kernel for both views),
-   frozen (``dr.freeze``): replayed with the new poses without tracing the integrator again.
+2. the render of both retinas (``biolab.render.RetinaRenderer``, one kernel for both views).
 
 The pose array is data, not code: new poses re-run the same kernels (no recompilation), and an
 unchanged pose skips the update and the BVH rebuild altogether.
@@ -249,14 +248,13 @@ class BodyScene:
         self.params.update()
 
     def renderer(self, eyes, spp: int = 1):
-        """The :class:`~biolab.render.RetinaRenderer` of this scene for ``eyes`` (made once per count
-        and spp; ``frozen``: its renders replay one recording)."""
+        """The :class:`~biolab.render.RetinaRenderer` of this scene for ``eyes`` (made once per count and spp)."""
         from ..render import RetinaRenderer
 
         eyes = list(eyes)
         r = self._renderer
         if r is None or len(r.eyes) != len(eyes) or r.spp != spp:
-            r = self._renderer = RetinaRenderer(self.scene, eyes, spp=spp, variant=self.variant, frozen=True)
+            r = self._renderer = RetinaRenderer(self.scene, eyes, spp=spp, variant=self.variant)
         else:
             r.set_eyes(eyes)
         return r

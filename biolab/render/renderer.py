@@ -31,17 +31,9 @@ class RetinaRenderer:
         Samples (rays) per photoreceptor, in [1, 65536].
     variant:
         Mitsuba variant or mode (``"rgb"``, ``"spectral"``); default: the active one.
-    frozen:
-        Render through a Dr.Jit frozen function (``dr.freeze``): the first render records the
-        kernels, later ones replay them with the scene's and the sensor's current values (poses,
-        vertices, colours) without tracing the integrator again. The same ONVs, bit for bit; on
-        the body scene's two 3,600-photoreceptor views, 1.4 against 2.8 ms a render. For a
-        renderer called every frame (the cannon loop's); a replay that meets another scene or
-        sensor layout records again.
     """
 
-    def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None,
-                 frozen: bool = False):
+    def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None):
         import mitsuba as mi
 
         self.variant = use_variant(variant)
@@ -71,7 +63,6 @@ class RetinaRenderer:
         })
         self.sensor.set_retinas(retinas)
         self._film_index = (None, None)     # (film shape, its ONV gather index), made on first use
-        self._frozen = _frozen_render() if frozen else None
         self.set_eyes(self.eyes)
 
     def _retina(self, eye: Eye):
@@ -170,10 +161,7 @@ class RetinaRenderer:
         width = self.retinas[0].n * (3 if self.mode == "rgb" else 1)
         if out is not None and (out.ndim != 2 or len(out) > len(self.eyes) or out.shape[1] != width):
             raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, {width})")
-        if self._frozen is None:
-            img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
-        else:   # the seed as data, so that one recording serves every seed
-            img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=mi.UInt32(seed), render=self._frozen)
+        img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
         # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
         # Dr.Jit, and narrowed there when the caller stores float16: the same values as a numpy
         # transpose and cast, without a strided pass over the film (this saved 13% of a
@@ -218,24 +206,8 @@ class RetinaRenderer:
         return o.numpy().reshape(b, n, 3), d.numpy().reshape(b, n, 3)
 
 
-def _frozen_render():
-    """A frozen ``mi.render`` (``dr.freeze``) whose scene and sensor are inputs, traversed at each call."""
-    import drjit as dr
-    import mitsuba as mi
-
-    @dr.freeze
-    def render(scene, sensor, spp, seed):
-        return mi.render(scene, sensor=sensor, spp=spp, seed=seed)
-
-    def call(scene, sensor, spp, seed):     # positional: the inputs the recording is keyed on
-        return render(scene, sensor, spp, seed)
-
-    return call
-
-
-def mi_render(scene, render=None, **kwargs):
-    """``mi.render(scene, **kwargs)`` (or ``render(scene, **kwargs)``), with a Ctrl-C raised as the
-    :class:`KeyboardInterrupt` it is.
+def mi_render(scene, **kwargs):
+    """``mi.render(scene, **kwargs)``, with a Ctrl-C raised as the :class:`KeyboardInterrupt` it is.
 
     Dr.Jit wraps a Ctrl-C that lands inside mi.render's custom operation in one RuntimeError or
     more (one per argument being processed); unwrapped, long jobs stop cleanly with their resume
@@ -244,7 +216,7 @@ def mi_render(scene, render=None, **kwargs):
     import mitsuba as mi
 
     try:
-        return (render or mi.render)(scene, **kwargs)
+        return mi.render(scene, **kwargs)
     except RuntimeError as exc:
         cause = exc
         while cause is not None and not isinstance(cause, KeyboardInterrupt):
