@@ -90,8 +90,9 @@ def check_motor_model(model, features: MotorFeatures, complex: str, kind: str = 
     trained_muscles = model.meta.get("dataset_attrs", {}).get("muscles")
     names = [mujoco.mj_id2name(features.model, mujoco.mjtObj.mjOBJ_ACTUATOR, int(a)) for a in features.actuators]
     if trained_muscles is not None and list(trained_muscles) != names:
-        other = next(f"{a} where this body has {b}" for a, b in zip(list(trained_muscles) + [None] * len(names),
-                                                                   names + [None] * len(trained_muscles)) if a != b)
+        from itertools import zip_longest
+
+        other = next(f"{a} where this body has {b}" for a, b in zip_longest(trained_muscles, names) if a != b)
         raise BiolabError(f"the {complex} {kind} DNN was trained on another body's {complex} muscles ({other}); {hint}")
     return model
 
