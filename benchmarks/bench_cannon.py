@@ -17,14 +17,24 @@ The loop runs 2 of the paper's 20 networks. Beside it, the same process times wh
 would cost per simulated second at the loop's rates: the 8 limb vision networks (3 outputs, the
 paper's hidden layers, behind the luminance front: 3,600 inputs) in the foveation networks' int8
 stack, as the loop runs them with ``limb_vision`` (their cost is that stack's time less the two
-foveation networks' alone), and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex, the left arm's input
-sizes) per motor step, on one torch thread as the loop runs its own; ``projected`` adds them to
-the loop's stages.
+foveation networks' alone; the stack on ``STACK_THREADS`` torch threads, Dr.Jit's pool shrunk as
+the loop shrinks it), and 10 motor networks (a voluntary 6×300 and a reflex 4×100 per complex,
+the left arm's input sizes) per motor step, on one torch thread as the loop runs its own;
+``projected`` adds them to the loop's stages.
 
 With ``--limb MODEL`` (once per limb; trained limb voluntary DNNs, ``biolab train motor
 --voluntary-objective``) the same shots are also fired by a second loop whose limbs those
 networks drive, the two loops alternating shot by shot in either order on the same body, and the
 table adds both loops' real-time factors, their ratio and their interceptions.
+
+The tracker's fit (:meth:`biolab.cannon.BallTracker._robust_fit`, every vision frame): the fits the
+shots made are recorded and solved again, from the same starts, by the tracker's own
+Levenberg-Marquardt and by scipy's ``least_squares(loss="cauchy")`` (the fit it replaced) on the
+same residuals, the two alternating round by round: ms per fit, their ratio, the distance between
+their minima (position, and velocity over 0.5 s) and how much more the tracker's minimum costs
+(relative; a fit of a few frames has a flat valley, where minima millimetres apart cost the same). Perfect eyes leave little to
+fit (the warm start is the minimum), so the same fits are solved again with the networks' kind of
+error on the lines of sight.
 
 Run: ``.venv/bin/python benchmarks/bench_cannon.py [--quick] [--limb MODEL]... [--json PATH]``.
 """
@@ -64,11 +74,75 @@ def _side_by_side(loop, limbs, shots: int) -> dict:
             "effort": {name: round(sum(r.effort for r in rs) / len(rs), 4) for name, rs in done.items()}}
 
 
+def _noisy(problems, seed: int = 0) -> list:
+    """The recorded fits with the foveation networks' kind of error on every line of sight: 0.5°
+    (the magnitude of a normal draw) in a random direction, and 15% of the frames 20° off (a
+    network that lost the ball). Perfect eyes put the warm start at the minimum already."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for tracker, x0, (dt, o, u, *rest) in problems:
+        k = rng.normal(size=u.shape)
+        k -= (k * u).sum(-1, keepdims=True) * u
+        k /= np.linalg.norm(k, axis=-1, keepdims=True)
+        angle = np.radians(np.where(rng.random(u.shape[:-1]) < 0.15, 20.0, 0.5 * np.abs(rng.normal(size=u.shape[:-1]))))
+        out.append((tracker, x0, (dt, o, np.cos(angle)[..., None] * u + np.sin(angle)[..., None] * k, *rest)))
+    return out
+
+
+def _tracker_fits(problems, rounds: int) -> dict:
+    """The recorded ``problems`` (tracker, start, residual arguments), as the perfect eyes made
+    them and with the networks' kind of error (:func:`_noisy`), solved by the tracker's own fit
+    and by scipy's, alternating round by round (module docstring)."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    from biolab.cannon.perception import ANGLE_SCALE_DEG
+
+    scale = np.sin(np.radians(ANGLE_SCALE_DEG))
+
+    def own(tracker, x0, args):
+        return tracker._robust_fit(x0, args)[0]
+
+    def scipy(tracker, x0, args):
+        return least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
+                             loss="cauchy", f_scale=scale, max_nfev=200).x
+
+    def cost(problem, x):
+        tracker, _, args = problem
+        f = tracker._model(x, *args)[0]
+        return 0.5 * scale ** 2 * np.log1p((f / scale) ** 2).sum()
+
+    solvers = {"own": own, "scipy": scipy}
+    out = {"fits": len(problems), "rounds": rounds}
+    for eyes, batch in (("perfect eyes", problems), ("noisy eyes", _noisy(problems))):
+        seconds, found = {k: 0.0 for k in solvers}, {}
+        for order in common.alternating(solvers, rounds):
+            for name in order:
+                start = time.perf_counter()
+                found[name] = [solvers[name](*p) for p in batch]
+                seconds[name] += time.perf_counter() - start
+        gaps = [max(np.abs(a[:3] - b[:3]).max(), 0.5 * np.abs(a[3:] - b[3:]).max())
+                for a, b in zip(found["own"], found["scipy"])]
+        # a few-frame fit's valley is flat: minima mm apart can cost the same
+        excess = max((cost(p, a) - cost(p, b)) / cost(p, b) for p, a, b in zip(batch, found["own"], found["scipy"]))
+        ms = {k: 1e3 * v / (rounds * len(batch)) for k, v in seconds.items()}
+        out[eyes] = {"ms_per_fit": {k: round(v, 3) for k, v in ms.items()},
+                     "scipy_over_own": round(ms["scipy"] / ms["own"], 2),
+                     "median_gap_mm": round(1e3 * float(np.median(gaps)), 4),
+                     "largest_gap_mm": round(1e3 * float(max(gaps)), 3),
+                     "largest_cost_excess": float(f"{excess:.2g}")}
+    return out
+
+
 def run(quick: bool = False, limbs=()) -> dict:
     import torch
 
-    from biolab.cannon import CannonLoop
-    from biolab.cannon.loop import STAGES
+    from biolab.backend import drjit_threads
+    from biolab.cannon import BallTracker, CannonLoop
+    from biolab.cannon.loop import STAGES, VISION_DRJIT_THREADS
+    from biolab.cannon.perception import STACK_THREADS
     from biolab.control import MotorFeatures
     from biolab.nets import QuantizedVisionStack, ScaledNet, VisionDNN
     from biolab.nets.motor import reflex_dnn, voluntary_dnn
@@ -82,7 +156,17 @@ def run(quick: bool = False, limbs=()) -> dict:
     # the networks' own cost per frame, timed below, takes the place of the oracle's.
     loop = CannonLoop(None, None, seed=0)
     shots = 1 if quick else SHOTS
-    results = [loop.shoot(k) for k in range(shots)]
+    problems, fit = [], BallTracker._robust_fit
+
+    def recorded(tracker, x0, args):   # the tracker's fits, kept to be solved again below
+        problems.append((tracker, x0.copy(), args))
+        return fit(tracker, x0, args)
+
+    BallTracker._robust_fit = recorded
+    try:
+        results = [loop.shoot(k) for k in range(shots)]
+    finally:
+        BallTracker._robust_fit = fit
     sim = sum(r.sim_time for r in results)
     stages = {k: sum(r.stages[k] for r in results) / sim for k in STAGES}
 
@@ -95,10 +179,13 @@ def run(quick: bool = False, limbs=()) -> dict:
     x = torch.rand(2, 1, 10800)
     calls = 5 if quick else 40
     threads = torch.get_num_threads()
-    torch.set_num_threads(1)           # as the loop runs its networks (biolab.cannon.Foveation)
     with torch.no_grad():
-        t2, t10 = _per_call(lambda: two(x), calls), _per_call(lambda: ten(x), calls)
+        # the vision networks as the loop runs them (biolab.cannon.Foveation, CannonLoop)
+        torch.set_num_threads(STACK_THREADS)
+        with drjit_threads(VISION_DRJIT_THREADS):
+            t2, t10 = _per_call(lambda: two(x), calls), _per_call(lambda: ten(x), calls)
         t8 = t10 - t2
+        torch.set_num_threads(1)       # and the motor networks, on the loop's one thread between frames
         arm = MotorFeatures.of(loop.body, "left_arm")
         motor = [(voluntary_dnn(arm.voluntary_inputs, arm.muscles), torch.rand(1, arm.voluntary_inputs))
                  for _ in range(5)] + [(reflex_dnn(arm.muscles), torch.rand(1, arm.reflex_size)) for _ in range(5)]
@@ -118,6 +205,7 @@ def run(quick: bool = False, limbs=()) -> dict:
                              "10 motor dnns": round(1e3 * tm, 2)},
             "projected_realtime_20_dnns": round(1.0 / projected, 3),
             "intercepted": sum(r.intercepted for r in results),
+            "tracker_fit": _tracker_fits(problems, 1 if quick else 5),
             **({"limb_dnns": _side_by_side(loop, limbs, 2 if quick else 2 * SHOTS)} if limbs else {}),
             "load_avg": common.load_avg()}
 
@@ -131,6 +219,16 @@ def table(res: dict) -> str:
     for name, v in res["extra_wall_s_per_simulated_s"].items():
         rows.append(f"| + {name} (not in the default loop) | {v:.3f} | |")
     rows.append(f"| **projected, 20 DNNs** | | real-time factor **{res['projected_realtime_20_dnns']:.3f}** |")
+    fits = res["tracker_fit"]
+    rows += ["", f"The tracker's fit, the {fits['fits']} fits of these shots solved again {fits['rounds']}x, "
+                 "alternating (ms per fit):", "",
+             "| lines of sight | own | scipy | ratio (scipy / own) | minima apart: median, largest | own cost above scipy's, largest |",
+             "|---|---|---|---|---|---|"]
+    for eyes in ("perfect eyes", "noisy eyes"):
+        f = fits[eyes]
+        rows.append(f"| {eyes} | {f['ms_per_fit']['own']:.3f} | {f['ms_per_fit']['scipy']:.3f} | "
+                    f"**{f['scipy_over_own']:.2f}** | {f['median_gap_mm']:.4f}, {f['largest_gap_mm']:.3f} mm | "
+                    f"{f['largest_cost_excess']:.2g} |")
     side = res.get("limb_dnns")
     if side:
         rows += ["", f"Side by side, {side['shots']} shots each, alternating: the limbs' teachers against "

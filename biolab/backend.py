@@ -23,6 +23,7 @@ compiled and refuses anything older than LLVM 19 with a message naming the fix.
 from __future__ import annotations
 
 import os
+from contextlib import contextmanager
 from functools import lru_cache
 
 from .errors import BiolabError
@@ -137,3 +138,23 @@ def _register_plugins(v: str) -> None:
     # once per variant, each time under its own module name.
     _import_file(plugins_dir() / "retina.py", f"biolab_plugins.mitsuba.retina_{v}")
     _REGISTERED.add(v)
+
+
+@contextmanager
+def drjit_threads(count: int):
+    """Run the block with ``count`` Dr.Jit worker threads (the LLVM backend's pool), then restore
+    the pool's size. The results do not depend on it (the same ONVs bit for bit; the kernels
+    are the same, only split over fewer threads).
+
+    Why a loop wants fewer: after each kernel the pool's workers keep spinning for work, 10-20 ms
+    here, about a whole vision frame of the cannon loop, so a torch product run between two
+    renders shares the cores with them (``biolab.cannon.loop``).
+    """
+    import drjit as dr
+
+    before = dr.thread_count()
+    dr.set_thread_count(max(int(count), 1))
+    try:
+        yield
+    finally:
+        dr.set_thread_count(before)

@@ -65,6 +65,33 @@ def test_decimated_body_agrees_with_mj_ray_and_follows_the_arm(body):
         assert result["agree"] >= AGREEMENT_DECIMATED and result["off_edge"] == 0, result
 
 
+def test_fewer_drjit_workers_render_the_same_onvs_and_the_pool_is_restored(body):
+    """The cannon loop renders on one Dr.Jit worker (``biolab.backend.drjit_threads``): the same
+    ONVs bit for bit as on the default pool, every pose re-synced, and the pool's size back after."""
+    import drjit as dr
+
+    from biolab.backend import drjit_threads
+    from biolab.bridge import BodyScene
+
+    scene = BodyScene(body.model, body.data, body.geom_parts)
+    before = dr.thread_count()
+
+    def views():
+        out = []
+        for k, joints in enumerate(({}, REACH)):
+            pose(body, **joints)
+            out.append(scene.render(body.eyes(), spp=2, seed=k).onv)
+        return np.stack(out)
+
+    plain = views()
+    with drjit_threads(1):
+        assert dr.thread_count() == 1
+        fewer = views()
+    assert dr.thread_count() == before
+    np.testing.assert_array_equal(fewer, plain)
+    assert (plain > 0).mean() > 0.5
+
+
 def test_the_eyes_globes_are_free(body):
     from biolab.bridge import BodyScene
     from biolab.bridge.geometry import faces_near

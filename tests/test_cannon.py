@@ -163,11 +163,84 @@ def test_tracker_jacobian_is_the_residuals_derivative():
     cues = (np.linspace(-0.2, 0.0, 4), rng.normal(0, 0.5, (4, 3)), rng.uniform(0.05, 0.5, 4))
     for c in (None, cues):
         args = (dt, o, u, log_d, has_d, c)
-        numeric = np.stack([(tracker._residuals(x + h, *args) - tracker._residuals(x - h, *args)) / 2e-6
+        numeric = np.stack([(tracker._model(x + h, *args)[0] - tracker._model(x - h, *args)[0]) / 2e-6
                             for h in np.eye(6) * 1e-6], axis=1)
-        np.testing.assert_allclose(tracker._jacobian(x, *args), numeric, atol=1e-7)
-    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d), None).shape == (n * 6, 6)
-    assert tracker._jacobian(x, dt, o, u, log_d[:0], np.zeros_like(has_d), cues).shape == (n * 6 + 12, 6)
+        np.testing.assert_allclose(tracker._model(x, *args)[1], numeric, atol=1e-7)
+    assert tracker._model(x, dt, o, u, log_d[:0], np.zeros_like(has_d), None)[1].shape == (n * 6, 6)
+    assert tracker._model(x, dt, o, u, log_d[:0], np.zeros_like(has_d), cues)[1].shape == (n * 6 + 12, 6)
+
+
+def test_tracker_robust_fit_is_scipys_cauchy_least_squares():
+    """The tracker's own reweighted Gauss-Newton against the oracle it replaced, scipy's
+    ``least_squares(loss="cauchy")`` on the same residuals: noisy flights (0.5° per eye), some
+    frames lost (20° off), size cues and limb vision cues, cold and warm starts, scipy solving
+    tightly. The same minimum (0.5 mm in position, and in velocity over 0.5 s; a median of
+    0.01 mm) and the same covariance (scipy's Gauss-Newton one from its result, to 1%)."""
+    from scipy.optimize import least_squares
+
+    from biolab.cannon import BallTracker
+    from biolab.cannon.perception import ANGLE_SCALE_DEG
+
+    g = np.array([0, 0, -9.81])
+    p0, v0 = np.array([0.0, 2.5, 1.3]), np.array([0.1, -3.0, 1.5])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
+    scale = np.sin(np.radians(ANGLE_SCALE_DEG))
+    errors = []
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        tracker = BallTracker(g)
+        for k, t in enumerate(np.arange(0, 0.4, 0.02)):
+            lost = rng.random() < 0.15
+            o, u = _sight(flight(t), eyes, 20.0 if lost else 0.5, rng)
+            d = np.linalg.norm(flight(t) - eyes, axis=1) * (1 + 0.03 * rng.normal(size=2))
+            tracker.add(t, o, u, d if seed % 2 else None,
+                        flight(t)[None] + rng.normal(0, 0.05, (1, 3)) if seed >= 2 else None, [0.1])
+            if not tracker.ready:
+                continue
+            start = tracker._start
+            t0, p, v = tracker.fit()
+            # the same problem the tracker just solved, from its own start
+            if start is None:
+                x0 = tracker._triangulated_fit(t0)
+            else:
+                dt0 = t0 - start[0]
+                x0 = np.concatenate([start[1] + start[2] * dt0 + 0.5 * g * dt0 ** 2, start[2] + g * dt0])
+            dist = np.array(tracker.distances)
+            has_d = np.isfinite(dist)
+            cues = None if not tracker.cue_times else (
+                np.array(tracker.cue_times) - t0, np.array(tracker.cue_points), scale / np.array(tracker.cue_scales))
+            args = (np.array(tracker.sight_times) - t0, np.array(tracker.origins), np.array(tracker.directions),
+                    np.log(dist[has_d]), has_d, cues)
+            ref = least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
+                                loss="cauchy", f_scale=scale, max_nfev=200, xtol=1e-12, ftol=1e-12, gtol=1e-12)
+            errors.append(max(np.abs(p - ref.x[:3]).max(), 0.5 * np.abs(v - ref.x[3:]).max()))
+            cov = np.linalg.pinv(ref.jac.T @ ref.jac) * (2.0 * ref.cost / max(ref.fun.size - 6, 1))
+            np.testing.assert_allclose(tracker._cov, cov, rtol=1e-2, atol=1e-9)
+    assert len(errors) > 50 and max(errors) < 5e-4 and np.median(errors) < 1e-5, (len(errors), max(errors))
+
+
+def test_tracker_fit_keeps_the_ball_in_front_of_the_eyes():
+    """A recorded first fit (four frames of shot 20 of the main job, ``tests/recorded/``) from
+    which a plain Gauss-Newton step jumps behind the eyes (a sight line's sine residual does not
+    tell front from back) and settles 5 m from the ball: the tracker's fit stays in front and
+    finds scipy's minimum."""
+    from pathlib import Path
+
+    from scipy.optimize import least_squares
+
+    from biolab.cannon import BallTracker
+    from biolab.cannon.perception import ANGLE_SCALE_DEG
+
+    rec = np.load(Path(__file__).parent / "recorded" / "tracker_behind_the_eyes.npz")
+    tracker = BallTracker(rec["gravity"])
+    args = (rec["dt"], rec["origins"], rec["directions"], rec["log_distances"], rec["has_distance"], None)
+    x, _ = tracker._robust_fit(rec["start"], args)
+    ref = least_squares(lambda x: tracker._model(x, *args)[0], rec["start"], jac=lambda x: tracker._model(x, *args)[1],
+                        loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)))
+    np.testing.assert_allclose(x, ref.x, atol=1e-3)
+    ahead = ((x[:3] - rec["origins"][-1]) * rec["directions"][-1]).sum(axis=1)
+    assert np.all(ahead > 0.5), ahead
 
 
 def test_tracker_weighs_position_estimates_by_their_scale():

@@ -316,7 +316,7 @@ def test_a_reflex_trained_on_the_objective_lowers_the_hold_objective_of_its_volu
 def test_a_reflex_on_the_objective_starts_from_no_adjustment_and_keeps_it_unless_an_epoch_does_better(dataset, tmp_path):
     """The objective reflex's output layer and output mean start at zero, the zero network is epoch
     0 of the run, and an epoch that does no better (here: step size 0) leaves it the model file;
-    a run checkpointed before ``zero_output`` existed still resumes."""
+    a run checkpointed before ``zero_output`` existed still resumes; bounded outputs refuse it."""
     import torch
 
     from biolab.train.checkpoint import load_checkpoint, save_checkpoint
@@ -342,6 +342,9 @@ def test_a_reflex_on_the_objective_starts_from_no_adjustment_and_keeps_it_unless
     fit(dataset, tmp_path / "v", eye="voluntary", objective=True, net={"hidden": [16]}, epochs=2, batch=64,
         val_fraction=0.34, progress=False, resume=True)
     assert len((tmp_path / "v" / "log.csv").read_text().splitlines()) == 3
+    with pytest.raises(BiolabError, match="bounded .* zero_output=False"):   # a logistic of 0 is 0.5
+        fit(dataset, tmp_path / "vz", eye="voluntary", objective=True, net={"hidden": [16], "zero_output": True},
+            epochs=1, batch=64, val_fraction=0.34, progress=False)
     # the reflex records its voluntary DNN's weights; the policy refuses it beside another one
     from biolab.control import NetworkPolicy
 

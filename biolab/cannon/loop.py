@@ -78,6 +78,8 @@ import mujoco
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from ..backend import drjit_threads
+
 from ..body.cannon import BALL_CONAFFINITY, BALL_CONTYPE
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range
@@ -96,6 +98,15 @@ READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.
 #: pose sync, both retinas' render, the foveation networks, tracking and planning (with the frame
 #: log), the neck's controller and the limb's teacher.
 STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "motor")
+#: Dr.Jit worker threads (:func:`biolab.backend.drjit_threads`) for the bridge's pose sync and for
+#: the vision networks' product; the render keeps Dr.Jit's full pool. After each kernel the pool's
+#: workers spin for work, 10-20 ms here, about a whole vision frame: shrinking the pool ends their
+#: spin, so the networks' two torch threads (:data:`biolab.cannon.perception.STACK_THREADS`) get
+#: the cores (the 10 vision DNNs' stack right after a render: 5.5 against 11.7 ms on 2 cores), and
+#: Embree's rebuild of the body's 9.8k triangles ran faster on one worker than on two. Shot by
+#: shot against the full pool throughout and the stack on one thread: README "The cannon", Speed.
+SYNC_DRJIT_THREADS = 1
+VISION_DRJIT_THREADS = 1
 #: Aim-point change (m) that re-plans the limb's path.
 REPLAN_M = 0.02
 #: The limb's path ends this long before the ball's predicted arrival. Zero: a path timed to
@@ -450,7 +461,8 @@ class CannonLoop:
         wall = _time.perf_counter()
         # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's
         # workers, spinning after each call, took the cores from Dr.Jit's render and torch:
-        # every stage ran faster, the loop 0.51x -> 0.73x real time (benchmarks/bench_cannon.py)
+        # every stage ran faster, the loop 0.51x -> 0.73x real time (benchmarks/bench_cannon.py);
+        # Dr.Jit's workers spin too (SYNC_DRJIT_THREADS)
         with threadpool_limits(1, user_api="blas"):
             while d.time - f.t_launch < horizon:
                 if f.steps % self.every == 0:
@@ -473,11 +485,13 @@ class CannonLoop:
         # world one physics step (2 ms) before the frame's time, except right after the launch
         mujoco.mj_kinematics(body.model, d)
         eyes = body.eyes(**self.eye_params)
-        self.scene.sync()
+        with drjit_threads(SYNC_DRJIT_THREADS):
+            self.scene.sync()
         tac = clock()
         onv = self.scene.renderer(eyes, self.spp).render(seed=int(f.rng.integers(2**31))).onv
         toc = clock()
-        delta, seen = self.foveation.see(onv)
+        with drjit_threads(VISION_DRJIT_THREADS):
+            delta, seen = self.foveation.see(onv)
         f.stages["vision_dnns"] += clock() - toc
         f.stages["bridge"] += tac - tic
         f.stages["render"] += toc - tac

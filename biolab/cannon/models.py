@@ -78,18 +78,14 @@ def default_models(recipe: dict | str = RECIPE, root=None, progress: bool = True
         Progress bars.
     """
     from ..data import SynthConfig, synthesize
-    from ..errors import BiolabError
     from ..train import fit
 
-    if isinstance(recipe, str):
-        if recipe not in SCALES:
-            raise BiolabError(f"cannon: unknown scale {recipe!r}; known: {', '.join(SCALES)}")
-        recipe = SCALES[recipe]
+    recipe = _recipe(recipe)
+    cached = cached_default_models(recipe, root)
+    if cached is not None:
+        return cached
     home = Path(root or cache_dir()) / f"cannon-{recipe_key(recipe)}"
-    paths = tuple(home / eye / "model.pt" for eye in ("left", "right"))
     done = home / "done.json"
-    if done.is_file() and all(p.is_file() for p in paths):
-        return paths
     home.mkdir(parents=True, exist_ok=True)
     (home / "recipe.json").write_text(json.dumps(recipe, indent=1))
     synth = dict(recipe["synth"])
@@ -99,6 +95,25 @@ def default_models(recipe: dict | str = RECIPE, root=None, progress: bool = True
                   for eye in ("left", "right"))
     done.write_text(json.dumps({"recipe": recipe, "models": [str(p) for p in paths]}, indent=1))
     return paths
+
+
+def cached_default_models(recipe: dict | str = RECIPE, root=None) -> tuple[Path, Path] | None:
+    """Paths of the (left, right) cannon foveation models of ``recipe`` if they are cached, else
+    None (nothing is made; :func:`default_models`'s parameters)."""
+    recipe = _recipe(recipe)
+    home = Path(root or cache_dir()) / f"cannon-{recipe_key(recipe)}"
+    paths = tuple(home / eye / "model.pt" for eye in ("left", "right"))
+    return paths if (home / "done.json").is_file() and all(p.is_file() for p in paths) else None
+
+
+def _recipe(recipe: dict | str) -> dict:
+    from ..errors import BiolabError
+
+    if isinstance(recipe, str):
+        if recipe not in SCALES:
+            raise BiolabError(f"cannon: unknown scale {recipe!r}; known: {', '.join(SCALES)}")
+        recipe = SCALES[recipe]
+    return recipe
 
 
 #: The complexes whose motor networks ship with the lab, in the order the loop is given them.

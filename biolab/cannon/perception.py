@@ -24,6 +24,8 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..errors import BiolabError
@@ -41,6 +43,22 @@ ANGLE_SCALE_DEG = 1.0
 #: 3-4%; weighed at its own precision it pulls the flight by the few frames where an arm hides part
 #: of the ball; 6% and 20% gave slightly worse predictions on recorded shots, 3% worse still).
 SIZE_SCALE = 0.1
+#: The tracker's robust fit (:meth:`BallTracker._robust_fit`): at most this many steps, stopping
+#: once a step lowers the cost, or moves the parabola, by less than FIT_TOL of it (scipy's
+#: ``least_squares`` defaults), and the floor of its curvature, a share of the reweighting (on
+#: 1,906 recorded fits: 0.1 let two jump to another basin, 0.5 took more steps).
+FIT_ITERATIONS = 50
+FIT_TOL = 1e-8
+FIT_CURVATURE_FLOOR = 0.2
+#: The fit also stops before any step when the gradient's largest element is below this (a warm
+#: start already at the minimum; scipy's gtol, 1e-8, stopped a fit of a few frames 1 mm along its
+#: flat valley).
+FIT_GTOL = 1e-10
+#: torch threads of :class:`Foveation`'s product: two, the loop shrinking Dr.Jit's pool to one
+#: worker around it (:data:`biolab.cannon.loop.VISION_DRJIT_THREADS`); beside Dr.Jit's full pool,
+#: its workers spinning after the render, a second torch thread waited for a core (41 against 8 ms
+#: a frame on 2 cores, an earlier stop).
+STACK_THREADS = min(2, os.cpu_count() or 1)
 #: Radius (deg) of the fovea whose red response tells whether an eye still has the ball.
 FOVEA_DEG = 3.0
 #: An eye whose foveal red is below this share of the other eye's has lost the ball (:func:`yoke`).
@@ -63,11 +81,14 @@ class Foveation:
         same int8 stack: the paper's 10 vision DNNs of a control step in one stack. They must
         have the foveation networks' retina, and in the int8 stack their hidden widths (their
         front may differ); float32, they run in a stack of their own.
+    threads:
+        torch threads of the product (default :data:`STACK_THREADS`).
     """
 
-    def __init__(self, left, right, int8: bool = True, limb_vision=None):
+    def __init__(self, left, right, int8: bool = True, limb_vision=None, threads: int | None = None):
         from ..nets import QuantizedVisionStack, VisionStack
 
+        self.threads = STACK_THREADS if threads is None else max(int(threads), 1)
         self.int8 = bool(int8)
         self.limb_vision = limb_vision
         models, inputs = [left, right], [0, 1]
@@ -82,9 +103,7 @@ class Foveation:
         estimated discrepancy ``{limb: (3,)}`` (end effector − foveated ball, m; the mean of its
         eyes' networks; empty without limb vision networks).
 
-        The product runs on one torch thread: right after a render, Dr.Jit's worker threads
-        still hold the cores, and a second torch thread waits for them (on 2 cores, 41 ms a
-        frame with two threads against 8 ms with one, ``benchmarks/bench_cannon.py``).
+        The product runs on :attr:`threads` torch threads (:data:`STACK_THREADS`).
         """
         import torch
 
@@ -92,7 +111,7 @@ class Foveation:
         if onv.ndim != 2 or onv.shape[0] != 2:
             raise BiolabError(f"foveation expects both eyes' ONVs shaped (2, F), got {onv.shape}")
         threads = torch.get_num_threads()
-        torch.set_num_threads(1)
+        torch.set_num_threads(self.threads)
         try:
             with torch.no_grad():
                 x = torch.from_numpy(np.ascontiguousarray(onv[:, None, :]))
@@ -302,6 +321,12 @@ def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray
     return 0.5 * (a + c), gap
 
 
+#: The cross-product matrices [u]×, u × v = [u]× v, as np.tensordot(u, _LEVI_CIVITA, axes=(1, 2)).
+_LEVI_CIVITA = -np.array([[[0, 0, 0], [0, 0, 1], [0, -1, 0]],
+                          [[0, 0, -1], [0, 0, 0], [1, 0, 0]],
+                          [[0, 1, 0], [-1, 0, 0], [0, 0, 0]]], dtype=float)
+
+
 class BallTracker:
     """Fits the ball's drag-free flight to both eyes' lines of sight (module docstring).
 
@@ -398,53 +423,109 @@ class BallTracker:
         coef, *_ = np.linalg.lstsq(A, y * w[:, None], rcond=None)
         return coef.ravel()
 
-    def _sight(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray):
-        """For the parabola ``x`` = (p0, v0): each frame's and eye's vector to the ball w (n, 2, 3),
-        its length r (n, 2, 1) and ``u × w / r`` (n, 2, 3), the sine of the sight-line error. The
-        cross product is written out: np.cross's axis handling was a third of the fit's time."""
+    def _model(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
+               log_d: np.ndarray, has_d: np.ndarray, cues) -> tuple[np.ndarray, np.ndarray]:
+        """The residuals (m,) of the parabola ``x`` = (p0, v0) and their Jacobian (m, 6) d/d(p0, v0),
+        in closed form, from one pass over the frames: the sines of the sight-line errors
+        ``u × w / |w|`` (w each frame's and eye's vector to the ball, u its line of sight), then
+        the familiar-size cue's log-distance errors, then the limb vision cues' position errors,
+        each weighed as the class docstring says. The fit evaluates it a few times per frame, so
+        it is written for small arrays: one (2n, 3) layout, products spelt out (numpy's
+        ``cross`` and ``stack`` cost more in their axis handling than in their arithmetic)."""
         p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
-        w = p[:, None, :] - o
-        r = np.linalg.norm(w, axis=-1, keepdims=True)
-        (u0, u1, u2), (w0, w1, w2) = np.moveaxis(u, -1, 0), np.moveaxis(w, -1, 0)
-        return w, r, np.stack([u1 * w2 - u2 * w1, u2 * w0 - u0 * w2, u0 * w1 - u1 * w0], axis=-1) / r
-
-    def _residuals(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
-                   log_d: np.ndarray, has_d: np.ndarray, cues) -> np.ndarray:
-        _, r, sine = self._sight(x, dt, o, u)
-        parts = [sine.ravel()]
+        w = (p[:, None, :] - o).reshape(-1, 3)
+        u = u.reshape(-1, 3)
+        r = np.sqrt((w * w).sum(axis=1))[:, None]
+        c = (u[:, [1, 2, 0]] * w[:, [2, 0, 1]] - u[:, [2, 0, 1]] * w[:, [1, 2, 0]]) / r
+        # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
+        dw = np.tensordot(u, _LEVI_CIVITA, axes=(1, 2)) / r[:, :, None] - c[:, :, None] * (w / (r * r))[:, None, :]
+        rows = np.repeat(dt, 2)
+        res, jac = [c.ravel()], [np.concatenate([dw, dw * rows[:, None, None]], axis=-1).reshape(-1, 6)]
         if has_d.any():
-            parts.append((np.log(r[..., 0][has_d]) - log_d) * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE))
+            k = np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE
+            sized = has_d.ravel()
+            res.append((np.log(r[sized, 0]) - log_d) * k)
+            ds = (w / (r * r))[sized] * k                                                # d log|w| / dw
+            jac.append(np.concatenate([ds, ds * rows[sized, None]], axis=1))
         if cues is not None:
             cue_dt, points, weight = cues
             p = x[:3] + x[3:] * cue_dt[:, None] + 0.5 * self.gravity * cue_dt[:, None] ** 2
-            parts.append(((p - points) * weight[:, None]).ravel())
-        return np.concatenate(parts)
-
-    def _jacobian(self, x: np.ndarray, dt: np.ndarray, o: np.ndarray, u: np.ndarray,
-                  log_d: np.ndarray, has_d: np.ndarray, cues) -> np.ndarray:
-        """d residuals / d (p0, v0), in closed form (finite differences cost the fit 7 residual
-        evaluations per step, half of the loop's tracking time)."""
-        w, r, c = self._sight(x, dt, o, u)
-        (u0, u1, u2), zero = np.moveaxis(u, -1, 0), np.zeros(u.shape[:-1])
-        skew = np.stack([np.stack([zero, -u2, u1], -1), np.stack([u2, zero, -u0], -1),
-                         np.stack([-u1, u0, zero], -1)], -2)                           # [u]×, (n, 2, 3, 3)
-        # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
-        dw = (skew / r[..., None] - c[..., :, None] * w[..., None, :] / (r * r)[..., None])
-        parts = [np.concatenate([dw, dw * dt[:, None, None, None]], axis=-1).reshape(-1, 6)]
-        if has_d.any():
-            ds = (w / (r * r))[has_d] * (np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE)  # d log|w| / dw
-            rows = np.broadcast_to(dt[:, None], has_d.shape)[has_d]
-            parts.append(np.concatenate([ds, ds * rows[:, None]], axis=1))
-        if cues is not None:
-            cue_dt, _, weight = cues
+            res.append(((p - points) * weight[:, None]).ravel())
             eye = weight[:, None, None] * np.eye(3)                                      # (k, 3, 3)
-            parts.append(np.concatenate([eye, eye * cue_dt[:, None, None]], axis=-1).reshape(-1, 6))
-        return np.concatenate(parts)
+            jac.append(np.concatenate([eye, eye * cue_dt[:, None, None]], axis=-1).reshape(-1, 6))
+        return np.concatenate(res), np.concatenate(jac)
+
+    def _robust_fit(self, x: np.ndarray, args: tuple) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The parabola minimising the Cauchy cost ½ Σ s² log(1 + zᵢ), zᵢ = (fᵢ/s)² and s the sine
+        of :data:`ANGLE_SCALE_DEG`, from ``x``: Levenberg-Marquardt on the robust cost. Returns the
+        parabola and its covariance, or ``(None, None)`` when the fit is not finite.
+
+        The gradient is Jᵀ (f / (1 + z)); the curvature is the Gauss-Newton one with Triggs'
+        correction for the loss, Jᵀ diag((1 − z) / (1 + z)²) J, as scipy's ``least_squares``
+        scales it, but floored at :data:`FIT_CURVATURE_FLOOR` of the reweighting 1 / (1 + z): an
+        outlier's negative curvature, clipped to zero, left flat directions along which a step
+        could jump to another basin. A step is taken only if it lowers the cost, is no longer
+        than the parabola's own size (scipy's first trust radius) and keeps the ball in front of
+        both eyes at the latest frame: a sight line's sine residual is the same for a point
+        behind the eye, and a fit of the first four frames once jumped there, 5 m from the ball.
+        Each refused step raises the damping tenfold; each accepted one lowers it.
+
+        Against scipy's ``least_squares(loss="cauchy")``, the fit it replaces (1,906 fits
+        recorded from the loop, both solved from the same starts; ``tests/test_cannon.py`` holds
+        the two together on noisy flights): the same minimum as a tight scipy solve to 0.34 mm
+        (position, and velocity over 0.5 s; median 0.0005 mm), as close as scipy's own default
+        tolerances come (0.26 mm), in half of its time (1.2 against 2.4 ms a fit, idle: a median
+        of 4 evaluations of residuals and Jacobian together). The covariance is scipy's Gauss-Newton one: the
+        Jacobian scaled by the square root of Triggs' factor, clipped at machine epsilon, and the
+        residuals' spread estimated from the cost.
+        """
+        s2 = np.sin(np.radians(ANGLE_SCALE_DEG)) ** 2
+        eps = np.finfo(float).eps
+
+        def cost(f):
+            return 0.5 * s2 * np.log1p(f * f / s2).sum()
+
+        f, J = self._model(x, *args)
+        c, damping = cost(f), 0.0
+        origins, sights = args[1][-1], args[2][-1]         # the latest frame's eyes (2, 3) each
+        for _ in range(FIT_ITERATIONS):
+            z = f * f / s2
+            weight = 1.0 / (1.0 + z)
+            curvature = np.maximum((1.0 - z) * weight * weight, FIT_CURVATURE_FLOOR * weight + eps)
+            hessian, gradient = (J.T * curvature) @ J, (J.T * weight) @ f
+            if np.abs(gradient).max() < FIT_GTOL:
+                break                    # already at the minimum (scipy's gtol): a warm start often is
+            while True:
+                try:
+                    step = np.linalg.solve(hessian + damping * np.diag(np.diag(hessian)), -gradient)
+                except np.linalg.LinAlgError:
+                    step = np.full_like(x, np.nan)
+                step *= min(1.0, max(np.linalg.norm(x), 1.0) / max(np.linalg.norm(step), eps))
+                c_new = np.inf
+                if np.all(((x[:3] + step[:3] - origins) * sights).sum(axis=1) > 0):
+                    f_new, J_new = self._model(x + step, *args)
+                    c_new = cost(f_new)
+                if c_new <= c:
+                    damping = damping / 10 if damping > 1e-7 else 0.0
+                    break
+                damping = max(10 * damping, 1e-3)
+                if damping > 1e8:        # no step lowers the cost: at its minimum to precision
+                    step = None
+                    break
+            if step is None:
+                break
+            done = c - c_new <= FIT_TOL * c or np.linalg.norm(step) <= FIT_TOL * (FIT_TOL + np.linalg.norm(x))
+            x, f, J, c = x + step, f_new, J_new, c_new
+            if done:
+                break
+        if not np.all(np.isfinite(x)):
+            return None, None
+        z = f * f / s2
+        js = J * np.sqrt(np.maximum((1.0 - z) / (1.0 + z) ** 2, eps))[:, None]
+        return x, np.linalg.pinv(js.T @ js) * (2.0 * c / max(f.size - 6, 1))
 
     def fit(self) -> tuple[float, np.ndarray, np.ndarray]:
         """(t0, p0, v0): position and velocity at the latest frame's time t0."""
-        from scipy.optimize import least_squares
-
         if not self.ready:
             raise BiolabError(f"ball tracker: {len(self.times)} estimates; it needs {MIN_ESTIMATES}")
         if self._fit is None:
@@ -461,17 +542,11 @@ class BallTracker:
             cues = None if not self.cue_times else (
                 np.array(self.cue_times) - t0, np.array(self.cue_points),
                 np.sin(np.radians(ANGLE_SCALE_DEG)) / np.array(self.cue_scales))
-            res = least_squares(self._residuals, x0, jac=self._jacobian,
-                                args=(dt, np.array(self.origins), np.array(self.directions),
-                                      np.log(distances[has_d]), has_d, cues),
-                                loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
-            ok = np.all(np.isfinite(res.x))
-            x = res.x if ok else x0
+            x, self._cov = self._robust_fit(x0, (dt, np.array(self.origins), np.array(self.directions),
+                                                 np.log(distances[has_d]), has_d, cues))
+            if x is None:
+                x, self._cov = x0, np.full((6, 6), np.inf)
             self._fit = self._start = (t0, x[:3], x[3:])
-            # Gauss-Newton covariance of (p0, v0), the residuals' spread estimated from the fit
-            dof = max(res.fun.size - 6, 1)
-            jtj = res.jac.T @ res.jac if ok else np.zeros((6, 6))
-            self._cov = np.linalg.pinv(jtj) * (2.0 * res.cost / dof) if ok else np.full((6, 6), np.inf)
         return self._fit
 
     def spread(self, time: float) -> float:

@@ -49,13 +49,9 @@ def _nets(models: Sequence[nn.Module], who: str, same_input: bool = True) -> lis
     return nets
 
 
-def _linears(net: VisionDNN) -> list[nn.Linear]:
-    return [m for m in net.layers if isinstance(m, nn.Linear)]
-
-
 def _stack_layers(nets, width: int, dtype, first: int = 0) -> tuple[nn.ParameterList, nn.ParameterList]:
     """Layers ``first…`` of ``nets`` as stacked ``(M, in, out)`` weights and ``(M, 1, out)`` biases."""
-    linears = [_linears(n) for n in nets]
+    linears = [n.linears for n in nets]
     ws, bs = [], []
     for depth in range(first, len(linears[0])):
         w = [ls[depth].weight.detach() for ls in linears]
@@ -194,7 +190,7 @@ class QuantizedVisionStack(_Stacked):
             self.register_buffer(f"c{k}", nn.functional.pad(centre.float(), (0, self.k_pads[k])))
 
     def _folded(self, model, net, centre) -> tuple[torch.Tensor, torch.Tensor]:
-        layer = _linears(net)[0]
+        layer = net.linears[0]
         w, b = layer.weight.detach().double(), layer.bias.detach().double()
         if self.scaled:
             w = w / model.in_scale.double()[None, :]

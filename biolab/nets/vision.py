@@ -126,10 +126,9 @@ class VisionDNN(nn.Module):
         g = torch.Generator().manual_seed(self.config["seed"])
         fill = INITIALISERS[self.config["init"]]
         with torch.no_grad():
-            for m in self.layers:
-                if isinstance(m, nn.Linear):
-                    fill(m.weight, g)
-                    m.bias.zero_()
+            for m in self.linears:
+                fill(m.weight, g)
+                m.bias.zero_()
 
     def forward(self, onv: torch.Tensor) -> torch.Tensor:
         """Map a batch of ONVs ``(B, in_features)`` to outputs ``(B, out_features)``."""
@@ -138,6 +137,11 @@ class VisionDNN(nn.Module):
                               f"{self.config['in_features']}; build it with "
                               f"in_features={onv.shape[-1]}")
         return self.layers(onv)
+
+    @property
+    def linears(self) -> list[nn.Linear]:
+        """The fully connected layers, input to output (the activations between them left out)."""
+        return [m for m in self.layers if isinstance(m, nn.Linear)]
 
     @property
     def num_parameters(self) -> int:

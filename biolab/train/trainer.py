@@ -183,6 +183,9 @@ def _config(kw, data: ChunkedData) -> dict:
     net.update(kw["net"] or {})
     net["hidden"] = [int(h) for h in net["hidden"]]
     net["zero_output"] = bool(net["zero_output"])
+    if net["zero_output"] and data.bounded:
+        raise BiolabError(f"{data.title} outputs are bounded (a logistic of the network's output): a zero "
+                          "output layer would start them at 0.5, not 0; give net zero_output=False")
     check_range("training", "label_knee", kw["label_knee"], 0.0, None)
     if data.bounded and kw["label_knee"]:
         raise BiolabError(f"{data.title} outputs are bounded activations: no label knee applies (give label_knee=0)")
@@ -322,8 +325,7 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
     dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
     if cfg["net"]["zero_output"]:
-        last = [m for m in dnn.layers if isinstance(m, torch.nn.Linear)][-1]
-        torch.nn.init.zeros_(last.weight), torch.nn.init.zeros_(last.bias)
+        torch.nn.init.zeros_(dnn.linears[-1].weight), torch.nn.init.zeros_(dnn.linears[-1].bias)
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
                       front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded, pace=data.pace).to(dev)
     opt = torch.optim.Adam(model.net.parameters(), lr=cfg["lr"], betas=tuple(cfg["betas"]), eps=cfg["eps"])

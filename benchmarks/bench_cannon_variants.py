@@ -1,0 +1,173 @@
+"""The main job's cannon loop, two ways of running it alternating shot by shot in one process.
+
+What is measured
+----------------
+The loop of ``biolab run cannon``: the default foveation models (cached by the main job), the
+motor DNNs that ship with the lab, and with ``--limb-vision MODEL`` (eight times: every limb and
+eye) the limb vision DNNs, all 20 of the paper's networks. The same shots are fired by each
+variant in turn, the order alternating, so that this host's drift (a third from one sitting to
+the next) falls on both; reported: each variant's real-time factor (simulated over wall time),
+its stages (wall s per simulated s), its interceptions, and the ratio to the baseline.
+
+Pairs (``--pair``):
+
+``threads``
+    as shipped, Dr.Jit's pool shrunk to one worker around the bridge's pose sync and the vision
+    networks' product (:data:`biolab.cannon.loop.SYNC_DRJIT_THREADS`,
+    :data:`~biolab.cannon.loop.VISION_DRJIT_THREADS`), the product on two torch threads,
+    against the full pool throughout with the product on one thread (the previous stop's);
+``fit``
+    the tracker's own robust fit (:meth:`biolab.cannon.BallTracker._robust_fit`) against scipy's
+    ``least_squares(loss="cauchy")`` on the same residuals (the fit it replaced).
+
+Without cached default models (a fresh clone before the main job) the foveation networks are
+untrained ones of the default shape, said so in the result: a network's cost does not depend on
+its weights, but such eyes never become sure of a flight, no limb is sent, and the motor stages
+are idle. ``--quick``: one shot per variant.
+
+Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit] [--shots N]
+[--limb-vision MODEL]... [--quick] [--json PATH]``.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import common
+
+PAIRS = ("threads", "fit")
+
+
+def _foveation_models():
+    """The cached default foveation models, or untrained ones of their shape (and which)."""
+    import torch
+
+    from biolab.cannon.models import cached_default_models
+    from biolab.nets import ScaledNet, VisionDNN
+    from biolab.train import load_model
+
+    cached = cached_default_models()
+    if cached is not None:
+        return [load_model(p) for p in cached], True
+    torch.manual_seed(0)
+    return [ScaledNet(VisionDNN(3600, 2, seed=k), torch.zeros(3600), torch.ones(3600), torch.zeros(2),
+                      torch.ones(2), front="red_on", knee=2.0) for k in (0, 1)], False
+
+
+def _variants(pair: str, loop) -> dict:
+    """``{name: apply()}``: each sets the loop up as that variant; the baseline second."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    import biolab.cannon.loop as L
+    from biolab.cannon import BallTracker
+    from biolab.cannon.perception import ANGLE_SCALE_DEG, STACK_THREADS
+
+    if pair == "threads":
+        import drjit as dr
+
+        shipped = (L.SYNC_DRJIT_THREADS, L.VISION_DRJIT_THREADS, STACK_THREADS)
+        full = dr.thread_count()            # the process's pool: by default one worker per core
+
+        def setting(sync, vision, stack):
+            def apply():
+                L.SYNC_DRJIT_THREADS, L.VISION_DRJIT_THREADS, loop.foveation.threads = sync, vision, stack
+            return apply
+
+        return {"shipped": setting(*shipped), "full pool, 1 torch thread": setting(full, full, 1)}
+    own = BallTracker._robust_fit
+    scale = np.sin(np.radians(ANGLE_SCALE_DEG))
+
+    def scipy_fit(tracker, x0, args):
+        r = least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
+                          loss="cauchy", f_scale=scale, max_nfev=200)
+        if not np.all(np.isfinite(r.x)):
+            return None, None
+        return r.x, np.linalg.pinv(r.jac.T @ r.jac) * (2.0 * r.cost / max(r.fun.size - 6, 1))
+
+    def solver(fit):
+        def apply():
+            BallTracker._robust_fit = fit
+        return apply
+
+    return {"own fit": solver(own), "scipy least_squares": solver(scipy_fit)}
+
+
+def run(pair: str = "threads", shots: int = 10, limb_vision=(), quick: bool = False) -> dict:
+    from biolab.cannon import BallTracker, CannonLoop
+    from biolab.cannon.models import shipped_motor_models
+    from biolab.eval import LimbVision
+    from biolab.train import load_model
+
+    if pair not in PAIRS:
+        raise SystemExit(f"bench_cannon_variants: --pair {pair!r} is not one of {', '.join(PAIRS)}")
+    shots = 1 if quick else shots
+    (left, right), trained = _foveation_models()
+    motor = shipped_motor_models()
+    vision = LimbVision([load_model(p) for p in limb_vision]) if limb_vision else None
+    loop = CannonLoop(left, right, seed=0, neck=load_model(motor["neck"][0]),
+                      limbs=[load_model(v) for name, (v, _) in motor.items() if name != "neck"],
+                      reflexes=[load_model(r) for _, r in motor.values()], limb_vision=vision)
+    variants, fit = _variants(pair, loop), BallTracker._robust_fit
+    results = {name: [] for name in variants}
+    try:
+        for k, order in enumerate(common.alternating(variants, shots)):
+            for name in order:
+                variants[name]()
+                results[name].append(loop.shoot(k))
+    finally:
+        BallTracker._robust_fit = fit
+        variants[next(iter(variants))]()
+    out = {"pair": pair, "shots_each": shots, "trained_foveation": trained,
+           "dnns": 12 + (len(vision.models) if vision else 0), "variants": {}}
+    for name, rs in results.items():
+        sim, wall = sum(r.sim_time for r in rs), sum(r.wall_time for r in rs)
+        out["variants"][name] = {"real_time": round(sim / wall, 3), "intercepted": sum(r.intercepted for r in rs),
+                                 "stages": {s: round(sum(r.stages[s] for r in rs) / sim, 3) for s in rs[0].stages}}
+    first, base = (v["real_time"] for v in out["variants"].values())
+    out["ratio"] = round(first / base, 3)
+    out["load_avg"] = common.load_avg()
+    return out
+
+
+def table(res: dict) -> str:
+    names = list(res["variants"])
+    stages = list(res["variants"][names[0]]["stages"])
+    rows = [f"{res['shots_each']} shots each, alternating; {res['dnns']} DNNs online"
+            + ("" if res["trained_foveation"] else " (untrained foveation networks: no cached default models)"), "",
+            "| variant | real-time factor | intercepted | " + " | ".join(stages) + " |",
+            "|---|---|---|" + "---|" * len(stages)]
+    for name in names:
+        v = res["variants"][name]
+        rows.append(f"| {name} | {v['real_time']:.3f} | {v['intercepted']} / {res['shots_each']} | "
+                    + " | ".join(f"{v['stages'][s]:.3f}" for s in stages) + " |")
+    rows.append("| " + " | ".join([f"**ratio** ({names[0]} / {names[1]})", f"**{res['ratio']:.3f}**"]
+                                  + [""] * (1 + len(stages))) + " |")
+    return "\n".join(rows)
+
+
+def summary_rows(res: dict) -> list[str]:
+    """Rows of ``run.py``'s summary table (benchmark | measured | bar | result)."""
+    names = list(res["variants"])
+    return [f"| cannon loop ({res['dnns']} DNNs), {names[0]} / {names[1]}, shot by shot | {res['ratio']:.3f} | "
+            f"(a ratio, no bar) | — |"]
+
+
+def heading(res: dict) -> str:
+    """Heading of this benchmark's section in ``run.py``'s report (its table is :func:`table`)."""
+    return f"Cannon loop variants: {res['pair']}"
+
+
+def main(argv=None) -> int:
+    def options(ap):
+        ap.add_argument("--pair", default="threads", choices=PAIRS, help="which two variants (module docstring)")
+        ap.add_argument("--shots", type=int, default=10, help="shots per variant")
+        ap.add_argument("--limb-vision", metavar="MODEL", action="append", default=[],
+                        help="a limb vision DNN (biolab train limb), once per limb and eye: all 20 DNNs")
+
+    return common.main(argv, __doc__, lambda a: run(a.pair, a.shots, a.limb_vision, a.quick), table,
+                       options=options)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
