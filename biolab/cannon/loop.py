@@ -79,7 +79,6 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from ..backend import drjit_threads
-
 from ..body.cannon import BALL_CONAFFINITY, BALL_CONTYPE
 from ..body.groups import LIMBS
 from ..errors import BiolabError, check_range

@@ -467,17 +467,18 @@ class BallTracker:
         could jump to another basin. A step is taken only if it lowers the cost, is no longer
         than the parabola's own size (scipy's first trust radius) and keeps the ball in front of
         both eyes at the latest frame: a sight line's sine residual is the same for a point
-        behind the eye, and a fit of the first four frames once jumped there, 5 m from the ball.
-        Each refused step raises the damping tenfold; each accepted one lowers it.
+        behind the eye, and a fit of the first four frames once jumped there, about 5 m from the
+        ball (``tests/recorded/``). Each refused step raises the damping tenfold; each accepted
+        one lowers it.
 
         Against scipy's ``least_squares(loss="cauchy")``, the fit it replaces (1,906 fits
         recorded from the loop, both solved from the same starts; ``tests/test_cannon.py`` holds
         the two together on noisy flights): the same minimum as a tight scipy solve to 0.34 mm
         (position, and velocity over 0.5 s; median 0.0005 mm), as close as scipy's own default
-        tolerances come (0.26 mm), in half of its time (1.2 against 2.4 ms a fit, idle: a median
-        of 4 evaluations of residuals and Jacobian together). The covariance is scipy's Gauss-Newton one: the
-        Jacobian scaled by the square root of Triggs' factor, clipped at machine epsilon, and the
-        residuals' spread estimated from the cost.
+        tolerances come (0.26 mm), in half of its time (1.1 against 2.2 ms a fit, idle; a median
+        of 4 evaluations of residuals and Jacobian together). The covariance is scipy's
+        Gauss-Newton one: the Jacobian scaled by the square root of Triggs' factor, clipped at
+        machine epsilon, and the residuals' spread estimated from the cost.
         """
         s2 = np.sin(np.radians(ANGLE_SCALE_DEG)) ** 2
         eps = np.finfo(float).eps
