@@ -51,7 +51,8 @@ def run_demo(output="out", spp: int = 16, seed: int = 0, balls: int = 10, scale:
     if balls:
         from .cannon.cli import cannon_run
 
-        report = cannon_run(out / "cannon", balls, seed=seed, scale=scale, motor=motor)
+        # an older lab's run (another configuration) in out/cannon is kept aside, not refused
+        report = cannon_run(out / "cannon", balls, seed=seed, scale=scale, motor=motor, other_run="move")
         tqdm.write(f"cannon: {report!r}")
         written += [out / "cannon" / name for name in ("metrics.json", "shots.csv", "frames.csv", "cannon.gif")]
     print("wrote " + ", ".join(str(p) for p in written))

@@ -478,6 +478,17 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     assert len(digests) == 2 and digests[0] != digests[1]
     with pytest.raises(BiolabError, match="another configuration"):
         run_cannon(loop, 3, out, progress=False, models=tiny_models[::-1])
+    # the main job's way (other_run="move"): the other run is kept aside whole, and a new one starts
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    moved = run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="move")
+    kept = [p for p in tmp_path.iterdir() if p.name.startswith("run-")]
+    assert len(kept) == 1 and {p.name: p.read_bytes() for p in kept[0].iterdir()} == before
+    assert len(moved.results) == 1 and not json.loads((out / "config.json").read_text())["familiar_size"]
+    with pytest.raises(BiolabError, match="exists already"):       # the same old run again: nowhere to keep it
+        (out / "config.json").write_text((kept[0] / "config.json").read_text())
+        run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="move")
+    with pytest.raises(BiolabError, match="other_run"):
+        run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="delete")
 
 
 def test_model_cache_is_reused_and_keyed_by_recipe(tmp_path, monkeypatch, tiny_models):

@@ -13,7 +13,7 @@ MOTOR_SOURCES = ("networks", "teachers")
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks"):
+               neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks", other_run: str = "refuse"):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
@@ -27,7 +27,9 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     drives every complex that ``neck``, ``limbs`` and ``reflexes`` leave out by the voluntary and
     reflex DNNs that ship with the lab (:func:`~biolab.cannon.models.shipped_motor_models`; a
     complex given only a reflex gets the shipped voluntary DNN), ``"teachers"`` by the static
-    optimisation's teachers. Returns the :class:`~biolab.cannon.run.CannonReport`.
+    optimisation's teachers. ``other_run``: :func:`~biolab.cannon.run.run_cannon`'s (``"move"``: an
+    ``output`` holding a run of another configuration is kept aside, not refused). Returns the
+    :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
     from ..eval import LimbVision
@@ -68,7 +70,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
                       vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
                       limbs=limb_models, reflexes=reflex_models, limb_vision=vision)
     files = (left, right, *(() if neck is None else (neck,)), *limbs, *reflexes, *limb_vision)
-    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files)
+    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files, other_run=other_run)
 
 
 def cmd_run_cannon(args) -> None:

@@ -160,7 +160,8 @@ def networks_online(config: dict) -> dict:
     return {**roles, "paper_dnns": roles["foveation"] + roles["limb_vision"] + roles["voluntary"] + roles["reflex"]}
 
 
-def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), models=()) -> CannonReport:
+def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), models=(),
+               other_run: str = "refuse") -> CannonReport:
     """Fire shots ``0 … n-1`` (resuming a run in ``out``) and write the run's files.
 
     Parameters
@@ -178,6 +179,11 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     models:
         Paths of the model files (left, right, then the neck's, the limbs' and the reflexes' when given; their
         digests go into ``config.json``, so that a rerun with other networks is refused).
+    other_run:
+        What to do when ``out`` holds a run of another configuration or other models:
+        ``"refuse"`` (a one-line error) or ``"move"`` (rename that folder to
+        ``<out>-<its configuration's digest>``, say so, and start afresh: the main job's choice,
+        whose folder an older version of the lab may have filled).
     """
     from tqdm.auto import tqdm
 
@@ -186,7 +192,7 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     n = check_range("cannon", "balls", n, 1, 100000, integer=True)
     # one digest per model file, in order: both eyes' files are called model.pt
     config = {**loop.config, "models": [file_sha256(p)[:16] for p in models]}
-    done = _resume(out, config) if out is not None else []
+    done = _resume(out, config, other_run) if out is not None else []
     results = [r for r in done if r.index < n]
     video_shots = [k for k in video_shots if k >= len(results)]
     recorder = VideoRecorder(video_shots) if video_shots and out is not None else None
@@ -222,15 +228,32 @@ def load_report(out) -> CannonReport:
     return CannonReport(_read_shots(out), json.loads((out / "config.json").read_text()))
 
 
-def _resume(out, config: dict) -> list[ShotResult]:
+OTHER_RUN = ("refuse", "move")
+
+
+def _resume(out, config: dict, other_run: str = "refuse") -> list[ShotResult]:
+    import hashlib
+
+    from tqdm.auto import tqdm
+
+    if other_run not in OTHER_RUN:
+        raise BiolabError(f"cannon: other_run={other_run!r} is not one of {', '.join(OTHER_RUN)}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     path = out / "config.json"
     if path.is_file():
-        old = json.loads(path.read_text())
-        if old != json.loads(json.dumps(config, default=_json)):
-            raise BiolabError(f"{out} holds a cannon run with another configuration or other models; "
-                              "give another -o folder or delete it")
+        text = path.read_text()
+        if json.loads(text) != json.loads(json.dumps(config, default=_json)):
+            if other_run == "refuse":
+                raise BiolabError(f"{out} holds a cannon run with another configuration or other models; "
+                                  "give another -o folder or delete it")
+            aside = out.with_name(f"{out.name}-{hashlib.sha256(text.encode()).hexdigest()[:8]}")
+            if aside.exists():
+                raise BiolabError(f"{out} holds a cannon run with another configuration, and {aside}, where it "
+                                  "would be kept, exists already; move or delete one of them")
+            out.rename(aside)
+            tqdm.write(f"cannon: {out} held a run with another configuration or other models; kept it as {aside}")
+    out.mkdir(parents=True, exist_ok=True)
+    if path.is_file():
         kept = _read_shots(out)
         # drop what follows the kept shots (a line cut by a kill) before appending to the file
         lines = (out / "shots.jsonl").read_text().splitlines()[:len(kept)] if kept else []
