@@ -96,7 +96,6 @@ def _tracker_fits(problems, rounds: int) -> dict:
     them and with the networks' kind of error (:func:`_noisy`), solved by the tracker's own fit
     and by scipy's, alternating round by round (module docstring)."""
     import numpy as np
-    from scipy.optimize import least_squares
 
     from biolab.cannon.perception import ANGLE_SCALE_DEG
 
@@ -106,8 +105,7 @@ def _tracker_fits(problems, rounds: int) -> dict:
         return tracker._robust_fit(x0, args)[0]
 
     def scipy(tracker, x0, args):
-        return least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
-                             loss="cauchy", f_scale=scale, max_nfev=200).x
+        return common.scipy_tracker_fit(tracker, x0, args)[0]
 
     def cost(problem, x):
         tracker, _, args = problem

@@ -56,12 +56,9 @@ def _foveation_models():
 
 def _variants(pair: str, loop) -> dict:
     """``{name: apply()}``: each sets the loop up as that variant; the baseline second."""
-    import numpy as np
-    from scipy.optimize import least_squares
-
     import biolab.cannon.loop as L
     from biolab.cannon import BallTracker
-    from biolab.cannon.perception import ANGLE_SCALE_DEG, STACK_THREADS
+    from biolab.cannon.perception import STACK_THREADS
 
     if pair == "threads":
         import drjit as dr
@@ -76,21 +73,13 @@ def _variants(pair: str, loop) -> dict:
 
         return {"shipped": setting(*shipped), "full pool, 1 torch thread": setting(full, full, 1)}
     own = BallTracker._robust_fit
-    scale = np.sin(np.radians(ANGLE_SCALE_DEG))
-
-    def scipy_fit(tracker, x0, args):
-        r = least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
-                          loss="cauchy", f_scale=scale, max_nfev=200)
-        if not np.all(np.isfinite(r.x)):
-            return None, None
-        return r.x, np.linalg.pinv(r.jac.T @ r.jac) * (2.0 * r.cost / max(r.fun.size - 6, 1))
 
     def solver(fit):
         def apply():
             BallTracker._robust_fit = fit
         return apply
 
-    return {"own fit": solver(own), "scipy least_squares": solver(scipy_fit)}
+    return {"own fit": solver(own), "scipy least_squares": solver(common.scipy_tracker_fit)}
 
 
 def run(pair: str = "threads", shots: int = 10, limb_vision=(), quick: bool = False) -> dict:

@@ -11,9 +11,9 @@ What is measured
   largest activation difference from BVLS's.
 - **tracker fit**: :class:`biolab.cannon.BallTracker`'s robust least squares on a synthetic flight
   (0.5° line-of-sight noise, 3% familiar-size distances, 40 frames), refitted after every frame
-  as the loop does, with its closed-form Jacobian and with SciPy's finite differences on the
-  same residuals, interleaved; median wall time of a whole flight's fits, and the largest
-  difference of the predicted arrival.
+  as the loop does, by its own Levenberg-Marquardt and by SciPy's ``least_squares`` on the same
+  residuals and closed-form Jacobian (the fit it replaced), interleaved; median wall time of a
+  whole flight's fits, and the largest difference of the predicted arrival.
 
 Both under BLAS on one thread, as in the loop. ``ratio`` = plain time / the loop's time (> 1: the
 loop's version is faster). No bar: these are the pieces behind the loop's real-time factor
@@ -102,27 +102,15 @@ def _flight(np):
     return g, frames
 
 
-def _fits(g, frames, finite_differences: bool):
+def _fits(g, frames, scipy: bool):
     from biolab.cannon import BallTracker
 
     class Plain(BallTracker):
-        """The same fit, SciPy's finite-difference Jacobian instead of the closed form."""
+        """The same fit, solved by SciPy's ``least_squares``."""
 
-        def fit(self):
-            import scipy.optimize
+        _robust_fit = common.scipy_tracker_fit
 
-            closed = scipy.optimize.least_squares
-
-            def least_squares(fun, x0, jac=None, **kwargs):
-                return closed(fun, x0, jac="2-point", **kwargs)
-
-            scipy.optimize.least_squares = least_squares
-            try:
-                return super().fit()
-            finally:
-                scipy.optimize.least_squares = closed
-
-    tracker = (Plain if finite_differences else BallTracker)(g)
+    tracker = (Plain if scipy else BallTracker)(g)
     start = time.perf_counter()
     for frame in frames:
         tracker.add(*frame)
@@ -135,15 +123,15 @@ def _tracker(quick: bool) -> dict:
     import numpy as np
 
     g, frames = _flight(np)
-    closed, plain, diff = [], [], 0.0
+    own, plain, diff = [], [], 0.0
     for _ in range(2 if quick else ROUNDS):
-        t_closed, p_closed = _fits(g, frames, False)
+        t_own, p_own = _fits(g, frames, False)
         t_plain, p_plain = _fits(g, frames, True)
-        closed.append(t_closed)
+        own.append(t_own)
         plain.append(t_plain)
-        diff = max(diff, float(np.linalg.norm(p_closed - p_plain)))
-    c, p = statistics.median(closed), statistics.median(plain)
-    return {"frames": len(frames), "closed_form_ms": round(1e3 * c, 2), "finite_differences_ms": round(1e3 * p, 2),
+        diff = max(diff, float(np.linalg.norm(p_own - p_plain)))
+    c, p = statistics.median(own), statistics.median(plain)
+    return {"frames": len(frames), "own_ms": round(1e3 * c, 2), "scipy_ms": round(1e3 * p, 2),
             "ratio": round(p / c, 2), "max_prediction_diff_m": diff}
 
 
@@ -162,8 +150,8 @@ def table(res: dict) -> str:
         f"| neck static optimisation ({s['problems']} problems), ms each | {s['warm_ms']:.3f} (DAQP, warm; "
         f"{s['daqp_scratch_ms']:.3f} from scratch) | {s['scratch_ms']:.3f} (SciPy BVLS from scratch) | {s['ratio']:.2f} | "
         f"activations within {s['max_activation_diff']:.1e} |",
-        f"| tracker fits over a {t['frames']}-frame flight, ms | {t['closed_form_ms']:.1f} (closed-form Jacobian) | "
-        f"{t['finite_differences_ms']:.1f} (finite differences) | {t['ratio']:.2f} | "
+        f"| tracker fits over a {t['frames']}-frame flight, ms | {t['own_ms']:.1f} (its own Levenberg-Marquardt) | "
+        f"{t['scipy_ms']:.1f} (SciPy least_squares) | {t['ratio']:.2f} | "
         f"arrival within {1e3 * t['max_prediction_diff_m']:.3f} mm |"])
 
 
@@ -171,7 +159,7 @@ def summary_rows(res: dict) -> list[str]:
     """Rows of ``run.py``'s summary table (benchmark | measured | bar | result)."""
     return [f"| the loop's static optimisation / SciPy BVLS from scratch, speed-up | {res['static_opt']['ratio']:.2f} | "
             "(reference) | — |",
-            f"| the tracker's closed-form Jacobian / finite differences, speed-up | {res['tracker']['ratio']:.2f} | "
+            f"| the tracker's own fit / SciPy least_squares, speed-up | {res['tracker']['ratio']:.2f} | "
             "(reference) | — |"]
 
 

@@ -134,3 +134,20 @@ def drjit_host() -> dict:
 def verdict(ok: bool) -> str:
     """``pass`` or ``FAIL``, as the summary tables write a bar's result."""
     return "pass" if ok else "FAIL"
+
+
+def scipy_tracker_fit(tracker, x0, args):
+    """What :meth:`biolab.cannon.BallTracker._robust_fit` replaced, as a drop-in: scipy's
+    ``least_squares(loss="cauchy")`` on the tracker's own residuals and closed-form Jacobian
+    (``tracker._model``), and the Gauss-Newton covariance from its result. Returns
+    ``(parabola, covariance)``, or ``(None, None)`` when the fit is not finite."""
+    import numpy as np
+    from scipy.optimize import least_squares
+
+    from biolab.cannon.perception import ANGLE_SCALE_DEG
+
+    r = least_squares(lambda x: tracker._model(x, *args)[0], x0, jac=lambda x: tracker._model(x, *args)[1],
+                      loss="cauchy", f_scale=np.sin(np.radians(ANGLE_SCALE_DEG)), max_nfev=200)
+    if not np.all(np.isfinite(r.x)):
+        return None, None
+    return r.x, np.linalg.pinv(r.jac.T @ r.jac) * (2.0 * r.cost / max(r.fun.size - 6, 1))
