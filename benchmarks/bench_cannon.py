@@ -97,9 +97,7 @@ def _tracker_fits(problems, rounds: int) -> dict:
     and by scipy's, alternating round by round (module docstring)."""
     import numpy as np
 
-    from biolab.cannon.perception import ANGLE_SCALE_DEG
-
-    scale = np.sin(np.radians(ANGLE_SCALE_DEG))
+    from biolab.cannon.perception import cauchy_cost
 
     def own(tracker, x0, args):
         return tracker._robust_fit(x0, args)[0]
@@ -109,8 +107,7 @@ def _tracker_fits(problems, rounds: int) -> dict:
 
     def cost(problem, x):
         tracker, _, args = problem
-        f = tracker._model(x, *args)[0]
-        return 0.5 * scale ** 2 * np.log1p((f / scale) ** 2).sum()
+        return cauchy_cost(tracker._model(x, *args)[0])
 
     solvers = {"own": own, "scipy": scipy}
     out = {"fits": len(problems), "rounds": rounds}

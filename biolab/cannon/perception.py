@@ -321,6 +321,13 @@ def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray
     return 0.5 * (a + c), gap
 
 
+def cauchy_cost(f: np.ndarray) -> float:
+    """The tracker's robust cost of residuals ``f``: ½ Σ s² log(1 + (fᵢ/s)²), s the sine of
+    :data:`ANGLE_SCALE_DEG` (scipy's ``loss="cauchy"`` with that ``f_scale``)."""
+    s2 = np.sin(np.radians(ANGLE_SCALE_DEG)) ** 2
+    return float(0.5 * s2 * np.log1p(f * f / s2).sum())
+
+
 #: The cross-product matrices [u]×, u × v = [u]× v, as np.tensordot(u, _LEVI_CIVITA, axes=(1, 2)).
 _LEVI_CIVITA = -np.array([[[0, 0, 0], [0, 0, 1], [0, -1, 0]],
                           [[0, 0, -1], [0, 0, 0], [1, 0, 0]],
@@ -482,10 +489,7 @@ class BallTracker:
         """
         s2 = np.sin(np.radians(ANGLE_SCALE_DEG)) ** 2
         eps = np.finfo(float).eps
-
-        def cost(f):
-            return 0.5 * s2 * np.log1p(f * f / s2).sum()
-
+        cost = cauchy_cost
         f, J = self._model(x, *args)
         c, damping = cost(f), 0.0
         origins, sights = args[1][-1], args[2][-1]         # the latest frame's eyes (2, 3) each

@@ -30,6 +30,8 @@ from .loop import FOVEATED_DEG, STAGES, FrameLog, ShotResult
 
 #: The issue's bar: share of 100 balls intercepted with the default models.
 BAR = 0.95
+#: What :func:`run_cannon` does with an output folder holding a run of another configuration.
+OTHER_RUN = ("refuse", "move")
 #: Time bins (s since launch) of the foveation error over time.
 TIME_BINS_S = (0.0, 0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.5)
 
@@ -226,9 +228,6 @@ def load_report(out) -> CannonReport:
     if not (out / "config.json").is_file():
         raise BiolabError(f"{out} holds no cannon run (no config.json); make one with `biolab run cannon -o {out}`")
     return CannonReport(_read_shots(out), json.loads((out / "config.json").read_text()))
-
-
-OTHER_RUN = ("refuse", "move")
 
 
 def _resume(out, config: dict, other_run: str = "refuse") -> list[ShotResult]:
