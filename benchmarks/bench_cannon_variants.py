@@ -18,14 +18,17 @@ Pairs (``--pair``):
     against the full pool throughout with the product on one thread (the previous stop's);
 ``fit``
     the tracker's own robust fit (:meth:`biolab.cannon.BallTracker._robust_fit`) against scipy's
-    ``least_squares(loss="cauchy")`` on the same residuals (the fit it replaced).
+    ``least_squares(loss="cauchy")`` on the same residuals (the fit it replaced);
+``rate``
+    vision at :data:`RATE_HZ` (41.7 Hz: a frame every 12 physics steps) against the default
+    50 Hz (:attr:`biolab.cannon.CannonLoop.vision_hz`): what the vision frames cost the loop.
 
 Without cached default models (a fresh clone before the main job) the foveation networks are
 untrained ones of the default shape, said so in the result: a network's cost does not depend on
 its weights, but such eyes never become sure of a flight, no limb is sent, and the motor stages
 are idle. ``--quick``: one shot per variant.
 
-Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit] [--shots N]
+Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit|rate] [--shots N]
 [--limb-vision MODEL]... [--quick] [--json PATH]``.
 """
 
@@ -35,7 +38,9 @@ import sys
 
 import common
 
-PAIRS = ("threads", "fit")
+PAIRS = ("threads", "fit", "rate")
+#: The lower vision rate of the ``rate`` pair (Hz, rounded to whole physics steps by the loop).
+RATE_HZ = 40.0
 
 
 def _foveation_models():
@@ -72,6 +77,17 @@ def _variants(pair: str, loop) -> dict:
             return apply
 
         return {"shipped": setting(*shipped), "full pool, 1 torch thread": setting(full, full, 1)}
+    if pair == "rate":
+        def rate(hz):
+            def apply():
+                loop.vision_hz = hz
+            return apply
+
+        slow, default = rate(RATE_HZ), rate(L.DEFAULTS["vision_hz"])
+        slow()
+        low = f"{loop.vision_hz:.1f} Hz"
+        default()
+        return {low: slow, f"{loop.vision_hz:.0f} Hz": default}
     own = BallTracker._robust_fit
 
     def solver(fit):

@@ -226,7 +226,8 @@ class CannonLoop:
     seed:
         The run's seed: shot ``k`` comes from ``(seed, k)``, its render seeds too.
     vision_hz:
-        Vision frames per simulated second, in [10, 250] (a whole number of 2 ms steps).
+        Vision frames per simulated second, in [10, 250] (a whole number of 2 ms steps; settable
+        between shots, :attr:`vision_hz`).
     spp:
         Samples per photoreceptor of the retinas.
     int8:
@@ -296,9 +297,7 @@ class CannonLoop:
         self.seed = check_range("cannon", "seed", seed, 0, 2**63 - 1, integer=True)
         self.body = body = build_body() if body is None else body
         m = body.model
-        hz = check_range("cannon", "vision_hz", vision_hz, 10, 250)
-        self.every = int(round(1.0 / (hz * m.opt.timestep)))
-        self.vision_hz = 1.0 / (self.every * m.opt.timestep)
+        self.vision_hz = vision_hz
         self.spp = check_range("cannon", "spp", spp, 1, 1024, integer=True)
         self.flight_time_s = tuple(float(v) for v in flight_time_s)
         self.after_s = check_range("cannon", "after_s", after_s, 0, 10)
@@ -381,6 +380,17 @@ class CannonLoop:
             self.size = FamiliarSize.calibrated(body, self.scene, body.eyes(**self.eye_params), self.spp,
                                                 self._forward)
         self.recorder = None        # a callable(loop, shot, time) per vision frame (the video)
+
+    @property
+    def vision_hz(self) -> float:
+        """Vision frames per simulated second: the rate asked for, rounded to a whole number of
+        physics steps per frame (:attr:`every`); settable between shots."""
+        return 1.0 / (self.every * self.body.model.opt.timestep)
+
+    @vision_hz.setter
+    def vision_hz(self, hz: float) -> None:
+        hz = check_range("cannon", "vision_hz", hz, 10, 250)
+        self.every = int(round(1.0 / (hz * self.body.model.opt.timestep)))
 
     @property
     def config(self) -> dict:
