@@ -396,6 +396,27 @@ def test_plan_takes_the_reached_point_that_needs_the_least_speed():
     assert plan(Straight(), 2.0, spaces, eyes_y=0.1, effectors={}) is None      # the ball has passed the eyes
 
 
+def test_a_limb_is_sent_only_for_a_sure_point_in_reach_and_a_passed_plan_is_made_again():
+    from dataclasses import replace
+
+    from biolab.cannon.intercept import Plan
+    from biolab.cannon.loop import (COMMIT_GAP_M, COMMIT_LATE_SPREAD_M, COMMIT_LATEST_S, COMMIT_SPREAD_M, FREEZE_S,
+                                    STALE_S, commits, frozen)
+
+    near = Plan("left_leg", np.zeros(3), 1.0, 0.07)
+    early, late = 1.0 - COMMIT_LATEST_S - 0.05, 1.0 - COMMIT_LATEST_S + 0.05
+    assert commits(near, 0.9 * COMMIT_SPREAD_M, early) and not commits(near, 1.1 * COMMIT_SPREAD_M, early)
+    assert commits(near, 0.9 * COMMIT_LATE_SPREAD_M, late) and not commits(near, 1.1 * COMMIT_LATE_SPREAD_M, late)
+    # shot 71's first plan (the main job, 50 Hz): 0.17 s ahead, its spread under the late limit,
+    # 2.19 m from the left leg's reach; the leg went for it and missed
+    bogus = Plan("left_leg", np.array([0.101, -2.441, 2.001]), 0.27, 2.19)
+    assert not commits(bogus, 0.242, 0.10) and commits(replace(bogus, distance=COMMIT_GAP_M), 0.242, 0.10)
+    # the time is kept from FREEZE_S before the plan's time until STALE_S after it
+    assert not frozen(None, 0.5) and not frozen(near, 1.0 - FREEZE_S - 0.01)
+    assert frozen(near, 1.0 - FREEZE_S + 0.01) and frozen(near, 1.0) and frozen(near, 1.0 + STALE_S - 0.01)
+    assert not frozen(near, 1.0 + STALE_S + 0.01)
+
+
 def test_shots_are_reproducible_and_fly_through_their_point(body):
     from biolab.cannon import AIM_SHARES, draw_shot
 
@@ -427,15 +448,17 @@ def test_perfect_eyes_intercept(body):
     # of a miss, measured against the path the loop planned
     assert 0 < result.path_error < 0.04 and result.clearance == 0
     assert result.frames and all(f.triangulated for f in result.frames)
-    # the vision rate changes between shots, rounded to whole 2 ms steps (40 Hz: every 12 steps)
-    loop.vision_hz = 40
-    assert loop.every == 12 and loop.vision_hz == pytest.approx(1 / 0.024) and loop.config["vision_hz"] == loop.vision_hz
-    slower = loop.shoot(0)
-    assert np.allclose(np.diff([f.time for f in slower.frames]), 0.024)
-    assert slower.intercepted and len(slower.frames) < len(result.frames)
+    # the default: a vision frame every 12 physics steps; the rate changes between shots, rounded
+    # to whole 2 ms steps (49 Hz: every 10 steps)
+    assert loop.every == 12 and np.allclose(np.diff([f.time for f in result.frames]), 0.024)
+    loop.vision_hz = 49
+    assert loop.every == 10 and loop.vision_hz == pytest.approx(50) and loop.config["vision_hz"] == loop.vision_hz
+    faster = loop.shoot(0)
+    assert np.allclose(np.diff([f.time for f in faster.frames]), 0.02)
+    assert faster.intercepted and len(faster.frames) > len(result.frames)
     with pytest.raises(BiolabError, match=r"vision_hz=5 .*\[10, 250\]"):
         loop.vision_hz = 5
-    assert loop.every == 12
+    assert loop.every == 10
     with pytest.raises(BiolabError, match="neither"):
         CannonLoop(object(), None, body=body)
 

@@ -8,7 +8,7 @@ activations that hold its posture against gravity (one static optimisation per l
 once: a hanging arm would start every reach from the shoulder's elevation singularity, a metre
 below the balls). The cannon fires shot ``k``
 (:func:`biolab.cannon.shots.draw_shot`). Physics runs at MuJoCo's 2 ms step; every
-``1 / vision_hz`` seconds (default 50 Hz: every 10 steps) a *vision frame*:
+``1 / vision_hz`` seconds (default 41.7 Hz: every 12 steps, :data:`DEFAULTS`) a *vision frame*:
 
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
@@ -28,15 +28,18 @@ below the balls). The cannon fires shot ``k``
    next frame (pursuit);
 4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
-   :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival): a limb chosen
-   on the first frames' guess of a far ball's depth is often the wrong one, and the choice is
+   :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival) and the point
+   is within the limb's reach (:data:`COMMIT_GAP_M`; :func:`commits`): a limb chosen on the
+   first frames' guess of a far ball's depth is often the wrong one, and the choice is
    kept; the limb's end effector follows a minimum-jerk path there, timed to arrive with the
    ball, which is re-planned when the aim point moves by more than :data:`REPLAN_M`, from the
    path's own position, velocity and acceleration (a re-plan from rest would stop the hand at
    every new estimate). In the last :data:`FREEZE_S` before the arrival the interception
    *time* is kept and the *point* follows the tracker's prediction for that time: the nearer
    the ball, the sharper the prediction (a centimetre at 1 m, tens of centimetres at 2 m), and
-   this late correction is what brings the aim point's median error from 4 cm to 1 cm.
+   this late correction is what brings the aim point's median error from 4 cm to 1 cm. A plan
+   whose time has passed by :data:`STALE_S` with the ball still in flight was made on a wrong
+   fit: it is made again (:func:`frozen`).
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), or its voluntary
@@ -87,8 +90,10 @@ from .intercept import plan, workspaces
 from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, foveal_red, lead, sight_lines, yoke
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
-#: Defaults of the loop, in one place.
-DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
+#: Defaults of the loop, in one place. Vision every 12 physics steps (41.7 Hz, in the issue's
+#: 30-60 Hz): 100 shots as many intercepted as at 50 Hz or one more (the main job 98 against 98,
+#: all 20 networks 98 against 97), the loop 1.1-1.16x as fast (README, The cannon: the vision rate).
+DEFAULTS = dict(vision_hz=1000.0 / 24, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
                 head_every=5, familiar_size=True)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
@@ -124,6 +129,16 @@ COMMIT_SPREAD_M = 0.05
 #: arrival that is imminent only because its depth is wrong.
 COMMIT_LATEST_S = 0.4
 COMMIT_LATE_SPREAD_M = 0.25
+#: ... and only to a point this near the limb's workspace (reach gap, m). The committed points of
+#: 100 shots of the main job had gaps of 6.6 cm (median) to 16.6 cm (99th percentile); the one
+#: outlier, 2.19 m, was shot 71's first plan: an early fit (standard error 0.24 m, under the
+#: late limit) whose depth put the ball's crossing of the eyes' plane 0.17 s ahead, 2 m up and
+#: 2.4 m away. The leg went for it, was held to that time, and missed (README, The cannon).
+COMMIT_GAP_M = 0.3
+#: A plan whose interception time passed this long ago (s) while the ball still flies was made on
+#: a wrong fit, and is made again from the tracker's prediction now (a frozen plan would keep
+#: aiming at where the ball was at that past time).
+STALE_S = 0.1
 #: The eyes lead the ball along the tracker's prediction once it is this certain (standard
 #: error, m, of the position one frame ahead). With the familiar-size cue the fit's standard error
 #: shrinks sooner than its error does: at 5 cm the lead started on predictions still centimetres
@@ -145,6 +160,23 @@ CLEARANCE_WITHIN_M = 0.4
 #: is this near that limb's end effector (m): the networks were trained on discrepancies up to
 #: about this size (95th percentile of their labels, 49.7 cm), and farther they extrapolate.
 LIMB_VISION_RANGE_M = 0.5
+
+
+def commits(plan, spread: float, now: float) -> bool:
+    """Whether the loop sends a limb for ``plan`` (a :class:`~biolab.cannon.intercept.Plan`) at
+    time ``now``, given the tracker's standard error ``spread`` (m) of the ball at the plan's time:
+    within :data:`COMMIT_SPREAD_M` (:data:`COMMIT_LATE_SPREAD_M` when the plan's time is less
+    than :data:`COMMIT_LATEST_S` ahead), and the point within :data:`COMMIT_GAP_M` of the limb's
+    reach."""
+    limit = COMMIT_LATE_SPREAD_M if plan.time - now < COMMIT_LATEST_S else COMMIT_SPREAD_M
+    return spread <= limit and plan.distance <= COMMIT_GAP_M
+
+
+def frozen(plan, now: float) -> bool:
+    """Whether ``plan``'s interception time is kept at ``now`` (its point following the prediction
+    for that time): from :data:`FREEZE_S` before it until :data:`STALE_S` after, when a plan the
+    ball has not met is made again."""
+    return plan is not None and -STALE_S <= plan.time - now < FREEZE_S
 
 
 @dataclass
@@ -523,18 +555,16 @@ class CannonLoop:
         Foveation.command_eyes(body, delta)
         if f.head is not None:
             f.head_gaze = self._head_gaze(directions)
-        frozen = f.aim is not None and f.aim.time - t < FREEZE_S
+        hold_time = frozen(f.aim, t)
         if f.tracker.ready and not self.passive:
-            if frozen:     # the time is kept, the point follows the prediction (sharpest now)
+            if hold_time:     # the time is kept, the point follows the prediction (sharpest now)
                 point = f.tracker.predict([f.aim.time])[0]
                 p = replace(f.aim, point=point, distance=float(self.workspaces[f.limb].gap(point[None])[0]))
             else:
                 effectors = {name: d.site_xpos[body.group(name).end_effector_site] for name in self.workspaces}
                 p = plan(f.tracker, t, self.workspaces, f.eyes_y, effectors, keep=f.limb)
-            if p is not None and f.limb is None:
-                spread = f.tracker.spread(p.time)
-                if spread > (COMMIT_LATE_SPREAD_M if p.time - t < COMMIT_LATEST_S else COMMIT_SPREAD_M):
-                    p = None              # not sure enough yet where the ball goes: wait
+            if p is not None and f.limb is None and not commits(p, f.tracker.spread(p.time), t):
+                p = None              # not sure enough yet where the ball goes, or out of reach: wait
             if p is not None:
                 if f.limb is None:
                     f.limb, f.plan_time = p.complex, t
