@@ -20,9 +20,8 @@ Pairs (``--pair``):
     the tracker's own robust fit (:meth:`biolab.cannon.BallTracker._robust_fit`) against scipy's
     ``least_squares(loss="cauchy")`` on the same residuals (the fit it replaced);
 ``rate``
-    vision at the default rate (41.7 Hz: a frame every 12 physics steps) against :data:`RATE_HZ`
-    (50 Hz, the default before; :attr:`biolab.cannon.CannonLoop.vision_hz`): what the vision
-    frames cost the loop.
+    vision at :data:`RATE_HZ` (41.7 Hz: a frame every 12 physics steps) against the default
+    50 Hz (:attr:`biolab.cannon.CannonLoop.vision_hz`): what the vision frames cost the loop.
 
 Without cached default models (a fresh clone before the main job) the foveation networks are
 untrained ones of the default shape, said so in the result: a network's cost does not depend on
@@ -40,8 +39,8 @@ import sys
 import common
 
 PAIRS = ("threads", "fit", "rate")
-#: The ``rate`` pair's baseline vision rate (Hz; the loop's default until it became 41.7 Hz).
-RATE_HZ = 50.0
+#: The lower vision rate of the ``rate`` pair (Hz, rounded to whole physics steps by the loop).
+RATE_HZ = 40.0
 
 
 def _foveation_models():
@@ -84,8 +83,11 @@ def _variants(pair: str, loop) -> dict:
                 loop.vision_hz = hz
             return apply
 
-        default, base = rate(L.DEFAULTS["vision_hz"]), rate(RATE_HZ)
-        return {f"{L.DEFAULTS['vision_hz']:.1f} Hz (default)": default, f"{RATE_HZ:.0f} Hz": base}
+        slow, default = rate(RATE_HZ), rate(L.DEFAULTS["vision_hz"])
+        slow()
+        low = f"{loop.vision_hz:.1f} Hz"
+        default()
+        return {low: slow, f"{loop.vision_hz:.0f} Hz": default}
     own = BallTracker._robust_fit
 
     def solver(fit):

@@ -448,17 +448,15 @@ def test_perfect_eyes_intercept(body):
     # of a miss, measured against the path the loop planned
     assert 0 < result.path_error < 0.04 and result.clearance == 0
     assert result.frames and all(f.triangulated for f in result.frames)
-    # the default: a vision frame every 12 physics steps; the rate changes between shots, rounded
-    # to whole 2 ms steps (49 Hz: every 10 steps)
-    assert loop.every == 12 and np.allclose(np.diff([f.time for f in result.frames]), 0.024)
-    loop.vision_hz = 49
-    assert loop.every == 10 and loop.vision_hz == pytest.approx(50) and loop.config["vision_hz"] == loop.vision_hz
-    faster = loop.shoot(0)
-    assert np.allclose(np.diff([f.time for f in faster.frames]), 0.02)
-    assert faster.intercepted and len(faster.frames) > len(result.frames)
+    # the vision rate changes between shots, rounded to whole 2 ms steps (40 Hz: every 12 steps)
+    loop.vision_hz = 40
+    assert loop.every == 12 and loop.vision_hz == pytest.approx(1 / 0.024) and loop.config["vision_hz"] == loop.vision_hz
+    slower = loop.shoot(0)
+    assert np.allclose(np.diff([f.time for f in slower.frames]), 0.024)
+    assert slower.intercepted and len(slower.frames) < len(result.frames)
     with pytest.raises(BiolabError, match=r"vision_hz=5 .*\[10, 250\]"):
         loop.vision_hz = 5
-    assert loop.every == 10
+    assert loop.every == 12
     with pytest.raises(BiolabError, match="neither"):
         CannonLoop(object(), None, body=body)
 

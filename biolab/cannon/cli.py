@@ -114,8 +114,8 @@ def add_commands(sub) -> None:
     p.add_argument("--scale", default="default", choices=tuple(SCALES),
                    help="recipe of the cached default models (tiny: seconds to make, for tests; they do not foveate)")
     p.add_argument("--vision-hz", type=float,
-                   help="vision frames per second, rounded to whole 2 ms physics steps (50: every 10 steps; "
-                        f"default {DEFAULTS['vision_hz']:.1f}, every 12)")
+                   help="vision frames per second, rounded to whole 2 ms physics steps (40: every 12 steps, "
+                        f"41.7 Hz; default {DEFAULTS['vision_hz']:g})")
     p.add_argument("--spp", type=int, help=f"samples per photoreceptor (default {DEFAULTS['spp']})")
     p.add_argument("--float32", action="store_true", help="float32 networks instead of the int8 fast path")
     p.add_argument("--no-size-cue", action="store_true",

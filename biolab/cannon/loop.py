@@ -8,7 +8,7 @@ activations that hold its posture against gravity (one static optimisation per l
 once: a hanging arm would start every reach from the shoulder's elevation singularity, a metre
 below the balls). The cannon fires shot ``k``
 (:func:`biolab.cannon.shots.draw_shot`). Physics runs at MuJoCo's 2 ms step; every
-``1 / vision_hz`` seconds (default 41.7 Hz: every 12 steps, :data:`DEFAULTS`) a *vision frame*:
+``1 / vision_hz`` seconds (default 50 Hz: every 10 steps) a *vision frame*:
 
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
@@ -90,10 +90,10 @@ from .intercept import plan, workspaces
 from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, foveal_red, lead, sight_lines, yoke
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
-#: Defaults of the loop, in one place. Vision every 12 physics steps (41.7 Hz, in the issue's
-#: 30-60 Hz): 100 shots as many intercepted as at 50 Hz or one more (the main job 98 against 98,
-#: all 20 networks 98 against 97), the loop 1.1-1.16x as fast (README, The cannon: the vision rate).
-DEFAULTS = dict(vision_hz=1000.0 / 24, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
+#: Defaults of the loop, in one place. Vision at 50 Hz: at 41.7 Hz the loop ran 1.1-1.16x as fast,
+#: but the eyes lost more balls (the main job 190 / 200 over two seeds, against 196 / 200; README,
+#: The cannon: "vision at 41.7 Hz").
+DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
                 head_every=5, familiar_size=True)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
