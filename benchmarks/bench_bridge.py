@@ -16,7 +16,9 @@ Variants, in the same process, interleaved round by round (medians):
 * ``full_mesh``: the bridge at full resolution (MuJoCo's meshes, no decimation);
 * ``top_level``: the bridge's decimated mesh in the scene's top-level BVH (``nested_bvh=False``);
 * ``bridge``: the bridge as shipped (:data:`biolab.bridge.DEFAULTS`: decimated to a triangle
-  budget, one mesh in a nested BVH, one pose kernel).
+  budget, one mesh in a nested BVH, one pose kernel), its render frozen
+  (:attr:`biolab.render.RetinaRenderer.frozen`);
+* ``traced``: the same bridge with ``mi.render`` traced afresh every frame (``frozen = False``).
 
 For ``bridge`` the frame is also split into its pose sync (kernel + BVH rebuild) and render.
 Reported: median and fastest ms per frame, median CPU ms per frame of the process (all Dr.Jit
@@ -52,6 +54,7 @@ class Naive:
 
         # Its own renderer (the same sensor settings): each frame gets a new scene.
         self.renderer = RetinaRenderer(bridge.scene, body.eyes(), spp=spp)
+        self.renderer.frozen = False     # a new scene every frame: nothing to replay
 
     def frame(self, eyes, seed):
         import mitsuba as mi
@@ -141,7 +144,9 @@ def run(spp: int = 1, frames: int = 20, rounds: int = 5, quick: bool = False) ->
 
     bridges = {"bridge": BodyScene(model, data, body.geom_parts),
                "top_level": BodyScene(model, data, body.geom_parts, nested_bvh=False),
-               "full_mesh": BodyScene(model, data, body.geom_parts, mesh_triangles=None)}
+               "full_mesh": BodyScene(model, data, body.geom_parts, mesh_triangles=None),
+               "traced": BodyScene(model, data, body.geom_parts)}
+    bridges["traced"].renderer(body.eyes(), spp).frozen = False
     naive = Naive(body, bridges["bridge"], spp)
     work = {name: (lambda b=b: b.render(body.eyes(), spp=spp, seed=1)) for name, b in bridges.items()}
     work["naive"] = lambda: naive.frame(body.eyes(), 1)
@@ -197,6 +202,7 @@ def run(spp: int = 1, frames: int = 20, rounds: int = 5, quick: bool = False) ->
                                            ("sync_cpu_ms", sync_cpu), ("render_cpu_ms", render_cpu))}
     med = {n: v["median"] for n, v in out["ms_per_frame"].items()}
     out["naive_over_bridge"] = round(med["naive"] / med["bridge"], 1)
+    out["traced_over_bridge"] = round(med["traced"] / med["bridge"], 3)
     del bridges, naive, work
     out["lighting_noise"] = lighting_noise(body, spp, seeds=2 if quick else 16, reference_spp=64 if quick else 1024)
     out["pass"] = bool(med["bridge"] <= BAR_MS)
@@ -209,7 +215,7 @@ def table(res: dict) -> str:
     lines = ["| variant | triangles | ms/frame, median | fastest | CPU ms/frame | naive / variant | kernels compiled |",
              "|---|---|---|---|---|---|---|"]
     naive = res["ms_per_frame"]["naive"]["median"]
-    for name in ("naive", "full_mesh", "top_level", "bridge"):
+    for name in ("naive", "full_mesh", "top_level", "traced", "bridge"):
         r = res["ms_per_frame"][name]
         tri = res["triangles"].get(name, res["triangles"]["full_mesh"])
         lines.append(f"| {name} | {tri:,} | {r['median']:.2f} | {r['min']:.2f} | {r['cpu_median']:.2f} | "
@@ -243,7 +249,9 @@ def _footer(res: dict) -> str:
              f"fastest {sp['sync_ms']['min']:.2f} + {sp['render_ms']['min']:.2f}); CPU: sync "
              f"{sp['sync_cpu_ms']['median']:.2f} (fastest {sp['sync_cpu_ms']['min']:.2f}) + render "
              f"{sp['render_cpu_ms']['median']:.2f} (fastest {sp['render_cpu_ms']['min']:.2f}) ms; "
-             f"bar <= {res['bar_ms']} ms: {common.verdict(res['pass'])}"]
+             f"bar <= {res['bar_ms']} ms: {common.verdict(res['pass'])}",
+             f"traced / frozen render (the same bridge, mi.render traced every frame): "
+             f"{res['traced_over_bridge']:.3f}"]
     for setting, noise in res["lighting_noise"].items():
         lines.append(f"ONV noise at spp={res['spp']}, {setting}: mean relative error {noise['relative_error']:.3f}, "
                      f"unlit photoreceptors {noise['unlit_fraction']:.1%}")

@@ -21,14 +21,21 @@ Pairs (``--pair``):
     ``least_squares(loss="cauchy")`` on the same residuals (the fit it replaced);
 ``rate``
     vision at :data:`RATE_HZ` (41.7 Hz: a frame every 12 physics steps) against the default
-    50 Hz (:attr:`biolab.cannon.CannonLoop.vision_hz`): what the vision frames cost the loop.
+    50 Hz (:attr:`biolab.cannon.CannonLoop.vision_hz`): what the vision frames cost the loop;
+``motor``
+    the motor DNNs (neck and limb, voluntary and reflex) evaluated in numpy
+    (:class:`biolab.nets.single.NumpyNet`, as shipped) against their torch modules on a batch of
+    one (the previous stop's);
+``render``
+    both retinas' ``mi.render`` frozen (:attr:`biolab.render.RetinaRenderer.frozen`, as shipped)
+    against traced afresh every frame (the previous stop's).
 
 Without cached default models (a fresh clone before the main job) the foveation networks are
 untrained ones of the default shape, said so in the result: a network's cost does not depend on
 its weights, but such eyes never become sure of a flight, no limb is sent, and the motor stages
 are idle. ``--quick``: one shot per variant.
 
-Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit|rate] [--shots N]
+Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit|rate|motor|render] [--shots N]
 [--limb-vision MODEL]... [--quick] [--json PATH]``.
 """
 
@@ -38,7 +45,7 @@ import sys
 
 import common
 
-PAIRS = ("threads", "fit", "rate")
+PAIRS = ("threads", "fit", "rate", "motor", "render")
 #: The lower vision rate of the ``rate`` pair (Hz, rounded to whole physics steps by the loop).
 RATE_HZ = 40.0
 
@@ -88,6 +95,29 @@ def _variants(pair: str, loop) -> dict:
         low = f"{loop.vision_hz:.1f} Hz"
         default()
         return {low: slow, f"{loop.vision_hz:.0f} Hz": default}
+    if pair == "motor":
+        from biolab.nets.single import NumpyNet, single_sample
+
+        supports = NumpyNet.supports
+
+        def motor(numpy: bool):
+            def apply():
+                # the neck's policy is made with each shot's HeadController, the limbs' once
+                NumpyNet.supports = staticmethod(supports if numpy else (lambda model: False))
+                for network in loop.limb_models.values():
+                    p = network.policy
+                    p._voluntary = single_sample(p.voluntary)
+                    p._reflex = None if p.reflex is None else single_sample(p.reflex)
+            return apply
+
+        return {"numpy motor DNNs": motor(True), "torch motor DNNs": motor(False)}
+    if pair == "render":
+        def frozen(flag: bool):
+            def apply():
+                loop.scene.renderer(loop.body.eyes(**loop.eye_params), loop.spp).frozen = flag
+            return apply
+
+        return {"frozen render": frozen(True), "traced render": frozen(False)}
     own = BallTracker._robust_fit
 
     def solver(fit):

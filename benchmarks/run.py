@@ -25,7 +25,8 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 BENCHMARKS = ("bench_sensor_vs_perspective", "bench_onv_throughput", "bench_optics", "bench_synthesis",
               "bench_training", "bench_inference", "bench_body_step", "bench_bridge", "bench_reaching_env",
-              "bench_head_control", "bench_solvers", "bench_cannon", "bench_cannon_variants", "bench_limb_synthesis")
+              "bench_head_control", "bench_solvers", "bench_cannon", "bench_cannon_variants", "bench_limb_synthesis",
+              "bench_motor_inference")
 
 
 def _machine() -> dict:

@@ -228,6 +228,24 @@ def test_poses_follow_the_simulation(scene):
     check(agreement(scene, onv_up, 0, part="ball"), min_hits=100)
 
 
+def test_a_frozen_render_of_the_moving_body_equals_a_traced_one(scene):
+    """The bridge rebuilds the BVH of the moved mesh every frame; the frozen render replays with
+    it (RetinaRenderer.frozen): the same ONVs as mi.render traced afresh, to the bit."""
+    model, data = scene.model, scene.data
+    renderer = None
+    for k, (shoulder, elbow) in enumerate(((0, 0), (30, 60), (60, 100))):
+        raise_arm(model, data, shoulder_deg=shoulder, elbow_deg=elbow, ball=(0.45, 0.1, 1.0 + 0.1 * k))
+        scene.sync()
+        renderer = scene.renderer(eyes(model, data, phi=-10), SPP)
+        renderer.frozen = True
+        frozen = renderer.render(seed=k).onv
+        renderer.frozen = False
+        assert np.array_equal(frozen, renderer.render(seed=k).onv)
+        assert k == 0 or not np.array_equal(frozen, previous)
+        previous = frozen
+    renderer.frozen = True
+
+
 def test_eye_globes_do_not_occlude_and_groups_are_respected(scene):
     parts = np.asarray(scene.parts, dtype=object)
     shown = set(parts[scene.geoms])

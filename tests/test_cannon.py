@@ -754,7 +754,7 @@ def test_a_limbs_reflex_dnn_adjusts_its_voluntary_dnn_once_the_plan_has_ended(tm
     assert during and after and calls.index(after[0]) == len(during)     # once held, held to the shot's end
     np.testing.assert_array_equal(after[0][1], after[0][2])             # the lengths of the step the plan ended on
     assert all(np.array_equal(c[1], after[0][1]) for c in after)
-    assert all(np.array_equal(a, alone) for _, _, _, a, alone in during)
+    assert all(np.allclose(a, alone, rtol=1e-5, atol=1e-6) for _, _, _, a, alone in during)   # numpy, to rounding
     assert not np.allclose(after[-1][3], after[-1][4])                  # the reflex's adjustment
     with pytest.raises(BiolabError, match="the right_arm reflex DNN adjusts that limb's voluntary DNN; give that too"):
         CannonLoop(None, None, body=body, reflexes=[reflex])

@@ -189,3 +189,35 @@ def test_stacks_apply_each_models_front_and_knee():
     raw = ScaledNet(VisionDNN(60, 2, hidden=(32,)), torch.zeros(60), torch.ones(60), torch.zeros(2), torch.ones(2))
     with pytest.raises(BiolabError, match="same input front"):
         VisionStack([models[0], raw])
+
+
+def test_numpy_net_computes_each_motor_model_kind_as_its_module():
+    import numpy as np
+
+    from biolab.nets.single import NumpyNet, single_sample
+
+    g = torch.Generator().manual_seed(5)
+    kinds = [dict(), dict(bounded=True), dict(knee=0.5)]
+    for i, kind in enumerate(kinds):
+        model = ScaledNet(VisionDNN(40, 7, hidden=(64, 32, 16), seed=i), torch.randn(40, generator=g),
+                          0.5 + torch.rand(40, generator=g), torch.randn(7, generator=g),
+                          0.5 + torch.rand(7, generator=g), **kind).eval()
+        f = single_sample(model)
+        assert isinstance(f, NumpyNet)
+        for x in 3 * torch.randn(20, 40, generator=g):
+            with torch.no_grad():
+                want = model(x[None])[0].double().numpy()
+            got = f(x.numpy())
+            assert got.dtype == np.float64 and got.shape == (7,)
+            assert np.allclose(got, want, rtol=1e-5, atol=1e-6), kind
+    with pytest.raises(BiolabError, match="one vector of 40 values"):
+        f(np.zeros(41))
+    # other fronts and activations keep the module: the same values, through torch
+    red = ScaledNet(VisionDNN(20, 2, hidden=(8,), activation="tanh"), torch.zeros(20), torch.ones(20),
+                    torch.zeros(2), torch.ones(2), front="red_on").eval()
+    assert not NumpyNet.supports(red) and not isinstance(single_sample(red), NumpyNet)
+    x = torch.rand(60, generator=g)
+    with torch.no_grad():
+        assert np.array_equal(single_sample(red)(x.numpy()), red(x[None])[0].double().numpy())
+    with pytest.raises(BiolabError, match="NumpyNet takes"):
+        NumpyNet(red)

@@ -305,6 +305,28 @@ def test_new_poses_and_moved_objects_reuse_the_kernels(rgb, views):
     assert not np.array_equal(first.onv, second.onv)
 
 
+def test_frozen_render_equals_a_traced_one_as_poses_and_objects_change(rgb):
+    """RetinaRenderer.frozen replays one recording with the new data: the ONVs of a traced
+    mi.render to the bit, while the eyes turn and the sphere moves (a new BVH each time)."""
+    rng = np.random.default_rng(4)
+    scene = biolab.load_scene("foveation")
+    objects = biolab.SceneObjects(scene)
+    renderer = biolab.RetinaRenderer(scene, biolab.Binocular(), spp=2)
+    assert renderer.frozen
+    for k in range(5):
+        objects.move("target", position=(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(0.6, 1.4)),
+                     radius=rng.uniform(0.03, 0.1))
+        eyes = [e.rotated(theta=rng.uniform(-20, 20), phi=rng.uniform(-20, 20)) for e in biolab.Binocular()]
+        renderer.frozen = True
+        frozen = renderer.render(eyes, seed=k).onv
+        renderer.frozen = False
+        traced = renderer.render(eyes, seed=k).onv
+        assert np.array_equal(frozen, traced) and frozen.max() > 0
+        assert k == 0 or not np.array_equal(frozen, previous)
+        previous = frozen
+    assert renderer._frozen_render.n_recordings <= 3      # replayed, not recorded per call
+
+
 def test_same_seed_same_onv_other_seed_other_noise(rgb):
     eye = biolab.Eye(side="right", position=(-0.0315, 0, 0)).looking_at((-0.2, -0.15, 1.0))
     a = biolab.render_onv("foveation", [eye], spp=4, seed=5).onv

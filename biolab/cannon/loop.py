@@ -529,7 +529,7 @@ class CannonLoop:
         with drjit_threads(SYNC_DRJIT_THREADS):
             self.scene.sync()
         tac = clock()
-        onv = self.scene.renderer(eyes, self.spp).render(seed=int(f.rng.integers(2**31))).onv
+        onv = self.scene.renderer(eyes, self.spp).render_array(seed=int(f.rng.integers(2**31)))
         toc = clock()
         with drjit_threads(VISION_DRJIT_THREADS):
             delta, seen = self.foveation.see(onv)

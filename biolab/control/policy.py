@@ -147,11 +147,14 @@ class NetworkPolicy:
     """
 
     def __init__(self, voluntary, reflex=None):
-        import torch
+        from ..nets.single import single_sample
 
         if reflex is not None:
             _check_pair(voluntary, reflex)
-        self.voluntary, self.reflex, self._torch = voluntary, reflex, torch
+        self.voluntary, self.reflex = voluntary, reflex
+        # one state at a time, every few ms: numpy, not torch's dispatch (biolab.nets.single)
+        self._voluntary = single_sample(voluntary)
+        self._reflex = None if reflex is None else single_sample(reflex)
 
     def reset(self) -> None:
         pass
@@ -163,13 +166,10 @@ class NetworkPolicy:
     def activations(self, features: MotorFeatures, data: mujoco.MjData, reference, held=None) -> np.ndarray:
         """The desired activations for ``reference`` (the plan's ``(x, v, a)`` now): the voluntary
         DNN's, plus the reflex's once ``held`` (the muscle lengths latched when the plan ended)."""
-        torch, f = self._torch, features
-        with torch.no_grad():
-            x = torch.from_numpy(f.voluntary(data, reference)[:f.voluntary_inputs].astype(np.float32))[None]
-            a = self.voluntary(x)[0].double().numpy()
-            if self.reflex is not None and held is not None:
-                r = torch.from_numpy(f.reflex(data, held).astype(np.float32))[None]
-                a = a + self.reflex(r)[0].double().numpy()
+        f = features
+        a = self._voluntary(f.voluntary(data, reference)[:f.voluntary_inputs])
+        if self._reflex is not None and held is not None:
+            a = a + self._reflex(f.reflex(data, held))
         return a
 
 
@@ -210,9 +210,9 @@ class CoordinationPolicy:
     """
 
     def __init__(self, model, teacher: Teacher, omega: float = COORDINATION_OMEGA):
-        import torch
+        from ..nets.single import single_sample
 
-        self.model, self.teacher, self._torch = model, teacher, torch
+        self.model, self.teacher, self._model = model, teacher, single_sample(model)
         self.omega = check_range("CoordinationPolicy", "omega", omega, 0, None)
         self.last = None     # the last Demand
 
@@ -220,11 +220,9 @@ class CoordinationPolicy:
         self.last = None
 
     def __call__(self, controller: "MotorController", data: mujoco.MjData, reference) -> np.ndarray:
-        torch, f = self._torch, controller.features
+        f = controller.features
         self.last = self.teacher.demand(data, *reference, omega=self.omega)
-        with torch.no_grad():
-            x = torch.from_numpy(f.coordination(data, self.last.torque, self.model.pace is not None).astype(np.float32))[None]
-            a = self.model(x)[0].double().numpy()
+        a = self._model(f.coordination(data, self.last.torque, self.model.pace is not None))
         return a - data.act[f.actadr]
 
 

@@ -31,6 +31,20 @@ class RetinaRenderer:
         Samples (rays) per photoreceptor, in [1, 65536].
     variant:
         Mitsuba variant or mode (``"rgb"``, ``"spectral"``); default: the active one.
+
+    Attributes
+    ----------
+    frozen:
+        Whether :meth:`render` replays a frozen ``mi.render`` (``dr.freeze``) or traces it
+        afresh. Mitsuba traces its whole integrator in Python and C++ on every call, even when
+        the kernel comes from the cache: 1.7 ms of a 3.6 ms frame of the cannon's two retinas,
+        and 12 ms of a 190 ms synthesis chunk. The frozen function records the kernel launches
+        once and replays them with the current inputs (new poses, seeds, moved objects and
+        rebuilt BVHs are data); a change of the scene's structure records again. The same ONVs
+        to the bit (``tests/test_sensor.py``, ``tests/test_bridge.py``); traced against frozen:
+        ``benchmarks/bench_bridge.py``. Default: frozen in the RGB variants, traced in the
+        spectral ones, whose replay Dr.Jit 1.5 refuses on the first call (a VarType mismatch
+        while it updates the sensor's inputs).
     """
 
     def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None):
@@ -63,6 +77,8 @@ class RetinaRenderer:
         })
         self.sensor.set_retinas(retinas)
         self._film_index = (None, None)     # (film shape, its ONV gather index), made on first use
+        self.frozen = self.mode == "rgb"
+        self._frozen_render = _frozen_render()
         self.set_eyes(self.eyes)
 
     def _retina(self, eye: Eye):
@@ -112,18 +128,20 @@ class RetinaRenderer:
             params[f"optics_{key}"] = float(value)
         params.update()
 
-    def render_array(self, poses, seed: int = 0, out: np.ndarray | None = None) -> np.ndarray:
+    def render_array(self, poses=None, seed: int = 0, out: np.ndarray | None = None) -> np.ndarray:
         """ONVs only, ``(B, F)`` float32, of the views posed by ``poses`` ``(B, 4, 4)``.
 
-        The fast path of batch pipelines (training-data synthesis): the eyes are those of the
-        renderer with new world poses (as :func:`biolab.eye.poses` makes them), and no
-        :class:`OpticNerve` (chief rays, metadata) is built. A later :meth:`render` poses the
-        views from its eyes again. ``out``, a ``(b, F)`` array of any float dtype with
-        ``b <= B``, receives the first ``b`` views instead (the film is reordered and converted
-        in one pass; returned).
+        The fast path of batch pipelines (training-data synthesis) and control loops: the eyes
+        are those of the renderer with new world poses (as :func:`biolab.eye.poses` makes
+        them), or as last posed for ``poses=None`` (by :meth:`set_eyes`), and no
+        :class:`OpticNerve` (chief rays, metadata) is built. After new ``poses`` a later
+        :meth:`render` poses the views from its eyes again. ``out``, a ``(b, F)`` array of any
+        float dtype with ``b <= B``, receives the first ``b`` views instead (the film is
+        reordered and converted in one pass; returned).
         """
-        self.sensor.set_poses(poses, self.retina_index)
-        self._posed_from_eyes = False
+        if poses is not None:
+            self.sensor.set_poses(poses, self.retina_index)
+            self._posed_from_eyes = False
         return self._onv(seed, out)
 
     def render(self, eyes: Sequence[Eye] | None = None, seed: int = 0) -> OpticNerve:
@@ -161,7 +179,10 @@ class RetinaRenderer:
         width = self.retinas[0].n * (3 if self.mode == "rgb" else 1)
         if out is not None and (out.ndim != 2 or len(out) > len(self.eyes) or out.shape[1] != width):
             raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, {width})")
-        img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
+        if self.frozen:
+            img = _interruptible(self._frozen_render, self.scene, self.sensor, self.spp, mi.UInt32(seed))
+        else:
+            img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
         # The film's (view, photoreceptor, channel) values reordered into ONVs by one gather in
         # Dr.Jit, and narrowed there when the caller stores float16: the same values as a numpy
         # transpose and cast, without a strided pass over the film (this saved 13% of a
@@ -215,8 +236,13 @@ def mi_render(scene, **kwargs):
     """
     import mitsuba as mi
 
+    return _interruptible(mi.render, scene, **kwargs)
+
+
+def _interruptible(render, *args, **kwargs):
+    """``render(*args, **kwargs)`` with a Ctrl-C unwrapped from Dr.Jit's RuntimeErrors (:func:`mi_render`)."""
     try:
-        return mi.render(scene, **kwargs)
+        return render(*args, **kwargs)
     except RuntimeError as exc:
         cause = exc
         while cause is not None and not isinstance(cause, KeyboardInterrupt):
@@ -224,6 +250,25 @@ def mi_render(scene, **kwargs):
         if cause is not None:
             raise KeyboardInterrupt from None
         raise
+
+
+#: Input configurations a renderer's frozen render keeps (an LRU; each is a set of kernels).
+FROZEN_CONFIGURATIONS = 4
+
+
+def _frozen_render():
+    """A frozen ``mi.render(scene, sensor, spp, seed)`` of its own (:attr:`RetinaRenderer.frozen`).
+
+    The scene and the sensor are arguments, so that freezing traverses them for their variables
+    (poses, vertices, the BVH) at each call; ``spp`` is part of the configuration, ``seed`` a
+    ``UInt32`` (data, not a new recording per seed)."""
+    import drjit as dr
+    import mitsuba as mi
+
+    def render(scene, sensor, spp, seed):
+        return mi.render(scene, sensor=sensor, spp=spp, seed=seed)
+
+    return dr.freeze(render, limit=FROZEN_CONFIGURATIONS)
 
 
 def _check_eyes(eyes) -> list[Eye]:
