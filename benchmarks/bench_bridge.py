@@ -54,7 +54,6 @@ class Naive:
 
         # Its own renderer (the same sensor settings): each frame gets a new scene.
         self.renderer = RetinaRenderer(bridge.scene, body.eyes(), spp=spp)
-        self.renderer.frozen = False     # a new scene every frame: nothing to replay
 
     def frame(self, eyes, seed):
         import mitsuba as mi

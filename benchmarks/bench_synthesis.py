@@ -4,8 +4,10 @@ What is measured
 ----------------
 In one process, interleaved call by call at the same batch B (views) and spp:
 
-- **sensor**: ``RetinaRenderer("foveation", B eyes, spp).render(eyes=…, seed=…)`` with prebuilt
-  poses — exactly ``bench_onv_throughput``'s timed call;
+- **sensor**: ``RetinaRenderer("foveation", B eyes, spp, frozen=True).render(eyes=…, seed=…)``
+  with prebuilt poses — ``bench_onv_throughput``'s timed call, its ``mi.render`` frozen as the
+  synthesis's is (:attr:`biolab.render.RetinaRenderer.frozen`), so that the ratio compares the
+  pipeline, not the tracing one side skips;
 - **synthesis**: :func:`biolab.data.synthesize` extending (resuming) the dataset by chunks of
   B/2 pairs — target sampling, eye poses, the same render, float16 conversion, the zarr write
   (Blosc-lz4, in a writer thread overlapping the next render) and the commits of ``attrs["n"]``.
@@ -49,7 +51,7 @@ def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int 
 
     use_variant("rgb")
     sets = _eye_sets(batch)
-    sensor = RetinaRenderer(load_scene("foveation"), sets[0], spp=spp)
+    sensor = RetinaRenderer(load_scene("foveation"), sets[0], spp=spp, frozen=True)
     cfg = SynthConfig(seed=0, spp=spp, batch=batch, chunk=batch // 2)
     pairs = cfg.renderer()
     tmp = Path(tempfile.mkdtemp(prefix="bench_synth_"))
@@ -63,7 +65,7 @@ def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int 
         for j in range(2):   # the synthesis's own poses: its spheres are larger than the benchmark's
             t = sample_targets(np.random.default_rng([99, j]), cfg.chunk, cfg.ranges)
             same.append(pairs.poses(t["target"], t["radius"], t["gaze"]))
-        sensor_same = RetinaRenderer(pairs.scene, same[0], spp=spp)
+        sensor_same = RetinaRenderer(pairs.scene, same[0], spp=spp, frozen=True)
         sensor_same.render(eyes=same[1], seed=0)
         t_sensor, t_synth, t_same = [], [], []
         for i in range(repeats):

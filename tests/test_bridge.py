@@ -229,21 +229,29 @@ def test_poses_follow_the_simulation(scene):
 
 
 def test_a_frozen_render_of_the_moving_body_equals_a_traced_one(scene):
-    """The bridge rebuilds the BVH of the moved mesh every frame; the frozen render replays with
-    it (RetinaRenderer.frozen): the same ONVs as mi.render traced afresh, to the bit."""
+    """The bridge rebuilds the BVH of the moved mesh every frame; its renderer's frozen render
+    replays with it (RetinaRenderer.frozen): the same ONVs as mi.render traced afresh, to the bit.
+    New part colours (set_activation, a mesh attribute the replay does not follow: without
+    record_again this read freed memory within a few frames, NaNs and 1e31) record again."""
     model, data = scene.model, scene.data
-    renderer = None
-    for k, (shoulder, elbow) in enumerate(((0, 0), (30, 60), (60, 100))):
-        raise_arm(model, data, shoulder_deg=shoulder, elbow_deg=elbow, ball=(0.45, 0.1, 1.0 + 0.1 * k))
+    rng = np.random.default_rng(3)
+    renderer = scene.renderer(eyes(model, data, phi=-10), SPP)
+    assert renderer.frozen
+    for k in range(12):
+        raise_arm(model, data, shoulder_deg=rng.uniform(0, 60), elbow_deg=rng.uniform(0, 100),
+                  ball=(0.45, 0.1, rng.uniform(0.9, 1.3)))
         scene.sync()
+        if k % 2:
+            scene.set_activation({"left_arm": float(rng.uniform()), "torso": float(rng.uniform())})
         renderer = scene.renderer(eyes(model, data, phi=-10), SPP)
-        renderer.frozen = True
         frozen = renderer.render(seed=k).onv
         renderer.frozen = False
-        assert np.array_equal(frozen, renderer.render(seed=k).onv)
+        traced = renderer.render(seed=k).onv
+        renderer.frozen = True
+        assert np.array_equal(frozen, traced), k
         assert k == 0 or not np.array_equal(frozen, previous)
         previous = frozen
-    renderer.frozen = True
+    scene.set_activation(None)
 
 
 def test_eye_globes_do_not_occlude_and_groups_are_respected(scene):

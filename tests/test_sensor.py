@@ -307,15 +307,22 @@ def test_new_poses_and_moved_objects_reuse_the_kernels(rgb, views):
 
 def test_frozen_render_equals_a_traced_one_as_poses_and_objects_change(rgb):
     """RetinaRenderer.frozen replays one recording with the new data: the ONVs of a traced
-    mi.render to the bit, while the eyes turn and the sphere moves (a new BVH each time)."""
+    mi.render to the bit, while the eyes turn, the sphere moves (a new BVH each time) and changes
+    colour."""
+    import mitsuba as mi
+
     rng = np.random.default_rng(4)
     scene = biolab.load_scene("foveation")
     objects = biolab.SceneObjects(scene)
-    renderer = biolab.RetinaRenderer(scene, biolab.Binocular(), spp=2)
-    assert renderer.frozen
-    for k in range(5):
+    assert not biolab.RetinaRenderer(scene, biolab.Binocular(), spp=2).frozen       # opt-in
+    renderer = biolab.RetinaRenderer(scene, biolab.Binocular(), spp=2, frozen=True)
+    colour = next(k for k in objects.params.keys() if k.startswith("target.") and k.endswith("reflectance.value"))
+    for k in range(12):
         objects.move("target", position=(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), rng.uniform(0.6, 1.4)),
                      radius=rng.uniform(0.03, 0.1))
+        if k % 3 == 1:       # a BSDF value (the synthesis's set_color): traversed, followed
+            objects.params[colour] = mi.Color3f(*(float(c) for c in rng.uniform(0.2, 1.0, 3)))
+            objects.params.update()
         eyes = [e.rotated(theta=rng.uniform(-20, 20), phi=rng.uniform(-20, 20)) for e in biolab.Binocular()]
         renderer.frozen = True
         frozen = renderer.render(eyes, seed=k).onv

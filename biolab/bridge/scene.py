@@ -246,15 +246,19 @@ class BodyScene:
         self.geom_colors = colors
         self.params[self._keys["vertex_color"]] = mi.Float(colors[self.meshes.slot].astype(np.float32).ravel())
         self.params.update()
+        if self._renderer is not None:
+            self._renderer.record_again()     # a frozen replay does not follow mesh attributes
 
     def renderer(self, eyes, spp: int = 1):
-        """The :class:`~biolab.render.RetinaRenderer` of this scene for ``eyes`` (made once per count and spp)."""
+        """The :class:`~biolab.render.RetinaRenderer` of this scene for ``eyes`` (made once per count
+        and spp), frozen (``RetinaRenderer.frozen``: the scene changes only through :meth:`sync`,
+        which the replay follows, and :meth:`set_activation`, which records again)."""
         from ..render import RetinaRenderer
 
         eyes = list(eyes)
         r = self._renderer
         if r is None or len(r.eyes) != len(eyes) or r.spp != spp:
-            r = self._renderer = RetinaRenderer(self.scene, eyes, spp=spp, variant=self.variant)
+            r = self._renderer = RetinaRenderer(self.scene, eyes, spp=spp, variant=self.variant, frozen=True)
         else:
             r.set_eyes(eyes)
         return r

@@ -69,7 +69,9 @@ class PairRenderer:
                                 if k.startswith(f"{TARGET_ID}.") and k.endswith("reflectance.value")), None)
         left, right = Binocular(layout=layout, layout_params=dict(layout_params or {}), seed=retina_seed)
         self.eyes = (left, right)
-        self.renderer = RetinaRenderer(self.scene, [left, right] * self.pairs_per_call, spp=spp, variant=variant)
+        # frozen: the sphere moves and changes colour through traversed parameters only
+        self.renderer = RetinaRenderer(self.scene, [left, right] * self.pairs_per_call, spp=spp, variant=variant,
+                                       frozen=True)
         self.features = self.renderer.retinas[0].n * (3 if self.renderer.mode == "rgb" else 1)
         self._color = None
 

@@ -31,23 +31,28 @@ class RetinaRenderer:
         Samples (rays) per photoreceptor, in [1, 65536].
     variant:
         Mitsuba variant or mode (``"rgb"``, ``"spectral"``); default: the active one.
-
-    Attributes
-    ----------
     frozen:
-        Whether :meth:`render` replays a frozen ``mi.render`` (``dr.freeze``) or traces it
-        afresh. Mitsuba traces its whole integrator in Python and C++ on every call, even when
-        the kernel comes from the cache: 1.7 ms of a 3.6 ms frame of the cannon's two retinas,
-        and 12 ms of a 190 ms synthesis chunk. The frozen function records the kernel launches
-        once and replays them with the current inputs (new poses, seeds, moved objects and
-        rebuilt BVHs are data); a change of the scene's structure records again. The same ONVs
-        to the bit (``tests/test_sensor.py``, ``tests/test_bridge.py``); traced against frozen:
-        ``benchmarks/bench_bridge.py``. Default: frozen in the RGB variants, traced in the
-        spectral ones, whose replay Dr.Jit 1.5 refuses on the first call (a VarType mismatch
-        while it updates the sensor's inputs).
+        Replay a frozen ``mi.render`` (``dr.freeze``) instead of tracing it afresh at every
+        call (the attribute of the same name; default False: traced).
+
+        Mitsuba traces its whole integrator in Python and C++ on every call, even when the
+        kernel comes from the cache: 1.7 ms of a 3.6 ms frame of the cannon's two retinas, and
+        12 ms of a 190 ms synthesis chunk. A frozen function records the kernel launches once
+        and replays them with the current inputs. The replay follows what Dr.Jit traverses in
+        the scene and the sensor: new poses and seeds, moved and resized shapes, BSDF values,
+        a mesh's vertex positions and its rebuilt BVH (the same ONVs to the bit over 60 calls;
+        ``tests/test_sensor.py``, ``tests/test_bridge.py``). It does **not** follow a mesh's
+        attributes: after new vertex colours it read freed memory (NaNs, 1e31); call
+        :meth:`record_again` after changing such data (:class:`~biolab.bridge.BodyScene` does
+        in ``set_activation``). Hence opt-in, where the lab owns every change of the scene:
+        the body scene's renderer and the foveation synthesis. Spectral variants always
+        trace: Dr.Jit 1.5 refuses their replay (a VarType mismatch while it updates the
+        sensor's inputs). Traced against frozen: ``benchmarks/bench_bridge.py``,
+        ``benchmarks/bench_cannon_variants.py --pair render``.
     """
 
-    def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None):
+    def __init__(self, scene, eyes: Sequence[Eye], spp: int = 4, variant: str | None = None,
+                 frozen: bool = False):
         import mitsuba as mi
 
         self.variant = use_variant(variant)
@@ -77,7 +82,7 @@ class RetinaRenderer:
         })
         self.sensor.set_retinas(retinas)
         self._film_index = (None, None)     # (film shape, its ONV gather index), made on first use
-        self.frozen = self.mode == "rgb"
+        self.frozen = bool(frozen)
         self._frozen_render = _frozen_render()
         self.set_eyes(self.eyes)
 
@@ -111,6 +116,12 @@ class RetinaRenderer:
         self.eyes = eyes
         self.sensor.set_poses(np.stack([e.to_world() for e in eyes]), self.retina_index)
         self._posed_from_eyes = True
+
+    def record_again(self) -> None:
+        """Drop the frozen render's recordings: the next :meth:`render` records afresh. Call it
+        after changing scene data the replay does not follow (:attr:`frozen`), such as a mesh's
+        attributes (vertex colours)."""
+        self._frozen_render.clear()
 
     def _set_controls(self, changed: dict) -> None:
         # One optics serves every view, so only its controls (pupil, accommodation) may change,
@@ -179,7 +190,7 @@ class RetinaRenderer:
         width = self.retinas[0].n * (3 if self.mode == "rgb" else 1)
         if out is not None and (out.ndim != 2 or len(out) > len(self.eyes) or out.shape[1] != width):
             raise BiolabError(f"out has shape {out.shape}; it must be (b <= {len(self.eyes)}, {width})")
-        if self.frozen:
+        if self.frozen and self.mode == "rgb":
             img = _interruptible(self._frozen_render, self.scene, self.sensor, self.spp, mi.UInt32(seed))
         else:
             img = mi_render(self.scene, sensor=self.sensor, spp=self.spp, seed=seed)
