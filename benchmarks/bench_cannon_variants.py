@@ -28,14 +28,18 @@ Pairs (``--pair``):
     one (the previous stop's);
 ``render``
     both retinas' ``mi.render`` frozen (:attr:`biolab.render.RetinaRenderer.frozen`, as shipped)
-    against traced afresh every frame (the previous stop's).
+    against traced afresh every frame (the previous stop's);
+``lag``
+    the limb vision networks run in a worker thread beside the frame's physics steps, their
+    estimates reaching the tracker one frame later (``CannonLoop.limb_vision_lag``, as shipped),
+    against run in the frame before the tracking (the previous stop's); needs ``--limb-vision``.
 
 Without cached default models (a fresh clone before the main job) the foveation networks are
 untrained ones of the default shape, said so in the result: a network's cost does not depend on
 its weights, but such eyes never become sure of a flight, no limb is sent, and the motor stages
 are idle. ``--quick``: one shot per variant.
 
-Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit|rate|motor|render] [--shots N]
+Run: ``.venv/bin/python benchmarks/bench_cannon_variants.py [--pair threads|fit|rate|motor|render|lag] [--shots N]
 [--limb-vision MODEL]... [--quick] [--json PATH]``.
 """
 
@@ -45,7 +49,7 @@ import sys
 
 import common
 
-PAIRS = ("threads", "fit", "rate", "motor", "render")
+PAIRS = ("threads", "fit", "rate", "motor", "render", "lag")
 #: The lower vision rate of the ``rate`` pair (Hz, rounded to whole physics steps by the loop).
 RATE_HZ = 40.0
 
@@ -118,6 +122,16 @@ def _variants(pair: str, loop) -> dict:
             return apply
 
         return {"frozen render": frozen(True), "traced render": frozen(False)}
+    if pair == "lag":
+        if loop.foveation.limb_vision is None:
+            raise SystemExit("bench_cannon_variants: --pair lag needs the limb vision networks (--limb-vision MODEL ...)")
+
+        def lag(flag: bool):
+            def apply():
+                loop.limb_vision_lag = flag
+            return apply
+
+        return {"limb vision beside the physics": lag(True), "limb vision in the frame": lag(False)}
     own = BallTracker._robust_fit
 
     def solver(fit):

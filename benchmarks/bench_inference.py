@@ -14,10 +14,12 @@ interleaved in one process, medians over repeated calls:
   deviation from the float32 stack is reported in units of the outputs' spread;
 - ``floor``: reading the stacked float32 weights once (``torch.sum`` over them): at batch 1 every
   weight is used once per step, so no evaluation can beat the time memory takes to deliver them;
-- ``int8 fronts``: the 10 networks as the cannon loop runs them, one
+- ``int8 fronts``: the 10 networks with the cannon loop's fronts, one
   :class:`biolab.nets.QuantizedVisionStack` of networks that read one value per photoreceptor
   (3,600 inputs): the 2 foveation networks behind the red-ON front, the 8 limb vision networks
-  behind :data:`LIMB_FRONT`; the raw ONVs in, each eye's fronts computed once.
+  behind :data:`LIMB_FRONT`; the raw ONVs in, each eye's fronts computed once (the loop itself
+  now runs the 8 in a stack of their own beside its physics steps,
+  :class:`biolab.cannon.perception.DeferredLimbs`).
 
 The bar is 5 ms per step on 2 cores. ``--threads`` sets torch's thread count (default: torch's).
 

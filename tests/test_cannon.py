@@ -783,12 +783,15 @@ def _limb_vision_models(foveation, limbs=("right_arm", "left_leg"), front="lumin
     return models
 
 
-def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, tiny_models, monkeypatch):
-    """``limb_vision=``: the limb vision networks (another front) run in the foveation networks'
-    int8 stack and give each limb's discrepancy as their own stack does, within the rounding;
-    the configuration names them; the tracker takes a limb's estimate (end effector minus it,
-    scaled by the networks' validation error) only while the ball it predicts is near that
-    end effector; perfect eyes, another retina and other hidden widths are refused."""
+def test_limb_vision_dnns_run_beside_the_foveation_stack_and_join_the_tracker(body, tiny_models, monkeypatch):
+    """``limb_vision=``: the limb vision networks (another front) run in an int8 stack of their
+    own, in a worker thread beside the frame's physics steps (``limb_vision_lag``), and give each
+    limb's discrepancy as their float stack does, within the rounding; the configuration names
+    them; the tracker takes a limb's estimate (end effector minus it, scaled by the networks'
+    validation error) only while the ball it predicts is near that end effector, one frame
+    later at its own frame's time and end effector; perfect eyes and another retina are refused,
+    other hidden widths run."""
+    from biolab.cannon.perception import BallTracker, DeferredLimbs
     from types import SimpleNamespace
 
     from biolab.cannon import CannonLoop, Foveation
@@ -802,10 +805,16 @@ def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, 
     assert loop.config["limb_vision"] == ["left_leg (left)", "left_leg (right)", "right_arm (left)", "right_arm (right)"]
     assert loop.limb_scales == pytest.approx({"right_arm": np.mean(np.sqrt([0.01, 0.02])),
                                               "left_leg": np.mean(np.sqrt([0.03, 0.04]))})
+    assert loop.limb_vision_lag and loop.config["limb_vision_lag"]
     seen, see = [], loop.foveation.see
-    monkeypatch.setattr(loop.foveation, "see", lambda onv: seen.append((onv, see(onv))) or seen[-1][1])
+    monkeypatch.setattr(loop.foveation, "see", lambda onv, **kw: seen.append((onv, see(onv, **kw))) or seen[-1][1])
+    added, add_points = [], BallTracker.add_points
+    monkeypatch.setattr(BallTracker, "add_points", lambda self, t, p, sc: added.append((t, np.array(p))) or add_points(self, t, p, sc))
     result = loop.shoot(0)
     assert len(seen) == len(result.frames) > 5
+    assert all(isinstance(out[1], DeferredLimbs) for _, out in seen)
+    assert not added        # these tiny eyes are never sure of the flight: the gate's own test follows
+    seen = [(onv, (out[0], out[1].result())) for onv, out in seen]
     stacked = np.array([[out[1][c] for c in ("right_arm", "left_leg")] for _, out in seen])
     alone = np.array([[vision.estimate(onv[0], onv[1])[c] for c in ("right_arm", "left_leg")] for onv, _ in seen])
     spread = alone.std(axis=0)
@@ -846,12 +855,57 @@ def test_limb_vision_dnns_run_in_the_foveation_stack_and_join_the_tracker(body, 
     other[0].meta["dataset_attrs"]["layout"] = {"name": "noisy_log_polar", "params": {}, "seed": 0}
     with pytest.raises(BiolabError, match="another retina"):
         CannonLoop(left, right, body=body, limb_vision=LimbVision(other))
+    # in a stack of their own, int8 or float32: any widths, deferred or not, the same estimates
     narrow = LimbVision(_limb_vision_models(left, hidden=(16,)))
-    with pytest.raises(BiolabError, match=r"hidden layers \[16\] are not the foveation networks' \[16, 8\]"):
-        CannonLoop(left, right, body=body, limb_vision=narrow)
-    # float32, the limb vision networks run in a stack of their own: any widths
-    _, cues = Foveation(left, right, int8=False, limb_vision=narrow).see(seen[0][0])
-    assert sorted(cues) == ["left_leg", "right_arm"] and all(v.shape == (3,) for v in cues.values())
+    for int8 in (True, False):
+        fov = Foveation(left, right, int8=int8, limb_vision=narrow)
+        _, cues = fov.see(seen[0][0])
+        assert sorted(cues) == ["left_leg", "right_arm"] and all(v.shape == (3,) for v in cues.values())
+        _, later = fov.see(seen[0][0], defer=True)
+        assert all(np.array_equal(later.result()[c], cues[c]) for c in cues)
+
+
+def test_lagged_limb_vision_cues_reach_the_tracker_a_frame_later_at_their_own_time(body, tiny_models, monkeypatch):
+    """``limb_vision_lag``: a frame's limb vision estimates reach the tracker during the next
+    frame, stamped with their own frame's time and made from that frame's end effectors (the
+    networks ran beside its physics steps); without the lag, within their own frame. The eyes are
+    made perfect (the foveation stack's outputs replaced by the exact rotations) so that the
+    tracker is sure of the flight and takes the cues; every estimate is taken (the gate's range
+    widened)."""
+    import torch
+
+    from biolab.cannon import CannonLoop
+    from biolab.cannon.perception import BallTracker, OracleFoveation
+    from biolab.eval import LimbVision
+    from biolab.train import load_model
+
+    left, right = (load_model(p) for p in tiny_models)
+    vision = LimbVision(_limb_vision_models(left))
+    monkeypatch.setattr("biolab.cannon.loop.LIMB_VISION_RANGE_M", 100.0)
+    events, add, add_points = [], BallTracker.add, BallTracker.add_points
+
+    def adding(self, t, *args, **kwargs):
+        hit = add(self, t, *args, **kwargs)
+        events.append(("frame", t))
+        return hit
+
+    monkeypatch.setattr(BallTracker, "add", adding)
+    monkeypatch.setattr(BallTracker, "add_points", lambda self, t, p, sc: events.append(("cues", t)) or add_points(self, t, p, sc))
+    oracle = OracleFoveation(body)
+    for lag in (True, False):
+        events.clear()
+        loop = CannonLoop(left, right, seed=2, body=body, vision_hz=25, limb_vision=vision, limb_vision_lag=lag)
+        loop.foveation.stack = lambda x: [torch.from_numpy(d[None]) for d in oracle(None)]
+        loop.shoot(0)
+        frames = [t for kind, t in events if kind == "frame"]
+        cues = [(i, t) for i, (kind, t) in enumerate(events) if kind == "cues"]
+        assert len(cues) > 3, lag
+        for i, t in cues:
+            before = [u for kind, u in events[:i] if kind == "frame"]
+            after = [u for kind, u in events[i:] if kind == "frame"]
+            # lagged: frame t was added, and its cues come before the next frame's; else inside frame t
+            assert (before[-1] == t and after[0] > t) if lag else after[0] == t, (lag, t)
+        assert sorted(set(frames)) == frames
 
 
 def test_the_shipped_motor_networks_fit_this_body_and_drive_the_cannon_by_default(tmp_path, body, tiny_models):

@@ -13,12 +13,15 @@ below the balls). The cannon fires shot ``k``
 1. the body scene takes the simulation's poses (:class:`biolab.bridge.BodyScene`) and both
    retinas render their ONVs from it;
 2. the two foveation DNNs turn the ONVs into saccades (:class:`~biolab.cannon.perception.Foveation`),
-   and the limb vision DNNs, when given (``limb_vision``), in the same int8 stack, into each
-   limb's discrepancy to the foveated ball;
+   and the limb vision DNNs, when given (``limb_vision``), in an int8 stack of their own, into
+   each limb's discrepancy to the foveated ball: by default (``limb_vision_lag``) in a worker
+   thread, on the core the frame's physics steps leave free, their estimates reaching the
+   tracker at the next frame (a 20 ms lag, far below the ~100 ms of human visual latency);
 3. the two lines of sight through the networks' ball directions, each eye's distance to the
    ball from the size of its image (:mod:`biolab.cannon.familiar_size`), and each limb's end
    effector minus its estimated discrepancy while the ball is near that limb
-   (:data:`LIMB_VISION_RANGE_M`), go to the ballistic tracker, which refits the flight to all
+   (:data:`LIMB_VISION_RANGE_M`; lagged, the end effector and the time of the estimate's own
+   frame), go to the ballistic tracker, which refits the flight to all
    frames, each cue weighed by its precision (:mod:`biolab.cannon.perception`);
    when their lines of sight do not meet, an eye whose fovea lost the ball is yoked to the
    other, at the ball's distance the tracker predicts for now once it is ready (before, the
@@ -94,7 +97,7 @@ from .shots import FLIGHT_TIME_S, Shot, draw_shot
 #: but the eyes lost more balls (the main job 190 / 200 over two seeds, against 196 / 200; README,
 #: The cannon: "vision at 41.7 Hz").
 DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
-                head_every=5, familiar_size=True)
+                head_every=5, familiar_size=True, limb_vision_lag=True)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
              "shoulder_elv_r": 35.0, "elv_angle_r": 60.0, "elbow_flexion_r": 95.0}
@@ -304,12 +307,17 @@ class CannonLoop:
         given one.
     limb_vision:
         A :class:`biolab.eval.LimbVision` (limb vision DNNs of any limbs and eyes, with the
-        foveation networks' front and retina), run in the foveation networks' stack every frame.
+        foveation networks' retina), run in an int8 stack of their own every frame.
         Each limb's estimated discrepancy (end effector − ball, the mean of its eyes' networks)
         gives the tracker one more estimate of where the ball is, the end effector (known from
         the body's own pose) minus it, weighed by the networks' validation error, while the ball
         the tracker predicts is within :data:`LIMB_VISION_RANGE_M` of that end effector. Needs
         the networks' eyes.
+    limb_vision_lag:
+        Run the limb vision DNNs in a worker thread beside the frame's physics steps, their
+        estimates joining the tracker one vision frame later, at their own frame's time (the
+        module docstring, step 2; default True: 1.10x as fast with all 20 networks, shot by shot,
+        ``benchmarks/bench_cannon_variants.py --pair lag``); False: within their own frame.
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -319,7 +327,7 @@ class CannonLoop:
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
                  familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, limbs=(),
-                 reflexes=(), limb_vision=None, body=None):
+                 reflexes=(), limb_vision=None, limb_vision_lag: bool = DEFAULTS["limb_vision_lag"], body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import MotorFeatures, NetworkPolicy, Teacher
@@ -412,6 +420,7 @@ class CannonLoop:
             self.size = FamiliarSize.calibrated(body, self.scene, body.eyes(**self.eye_params), self.spp,
                                                 self._forward)
         self.recorder = None        # a callable(loop, shot, time) per vision frame (the video)
+        self.limb_vision_lag = bool(limb_vision_lag)
 
     @property
     def vision_hz(self) -> float:
@@ -436,7 +445,8 @@ class CannonLoop:
                 **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"}),
                 **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {}),
                 **({"reflexes": self.reflexes} if self.reflexes else {}),
-                **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys)}
+                **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys),
+                    "limb_vision_lag": self.limb_vision_lag}
                    if self.foveation.limb_vision is not None else {})}
 
     @property
@@ -505,14 +515,18 @@ class CannonLoop:
         # every stage ran faster, the loop 0.51x -> 0.73x real time (benchmarks/bench_cannon.py);
         # Dr.Jit's workers spin too (SYNC_DRJIT_THREADS)
         with threadpool_limits(1, user_api="blas"):
-            while d.time - f.t_launch < horizon:
-                if f.steps % self.every == 0:
-                    self._vision_frame(f)
-                self._physics_step(f)
-                part = self.touching(ball.geom)
-                if part is not None:
-                    f.touched, f.touch_time = part, d.time - f.t_launch
-                    break
+            try:
+                while d.time - f.t_launch < horizon:
+                    if f.steps % self.every == 0:
+                        self._vision_frame(f)
+                    self._physics_step(f)
+                    part = self.touching(ball.geom)
+                    if part is not None:
+                        f.touched, f.touch_time = part, d.time - f.t_launch
+                        break
+            finally:
+                if f.limb_pending is not None:
+                    f.limb_pending[0].close()    # the last frame's limb vision: nothing reads it now
         return self._result(f, _time.perf_counter() - wall)
 
     def _vision_frame(self, f: "_Flight") -> None:
@@ -531,15 +545,29 @@ class CannonLoop:
         tac = clock()
         onv = self.scene.renderer(eyes, self.spp).render_array(seed=int(f.rng.integers(2**31)))
         toc = clock()
+        lagged = self.limb_vision_lag and self.foveation.limb_vision is not None
+        earlier = f.limb_pending
+        if earlier is not None:             # the frame before's limb vision, run beside its physics steps
+            earlier = (earlier[0].result(), *earlier[1:])
         with drjit_threads(VISION_DRJIT_THREADS):
-            delta, seen = self.foveation.see(onv)
+            delta, seen = self.foveation.see(onv, defer=True) if lagged else self.foveation.see(onv)
         f.stages["vision_dnns"] += clock() - toc
         f.stages["bridge"] += tac - tic
         f.stages["render"] += toc - tac
         tic = clock()
         origins, directions = sight_lines(eyes, delta)
         distances = None if self.size is None else self.size(onv, directions, delta)
-        points, scales, cues = self._limb_cues(f, t, seen)
+        if lagged:
+            f.limb_pending = (seen, t, self._effectors(), self.body.data.xpos[f.ball.body].copy())
+            points, scales, cues = None, None, {}
+            if earlier is not None:
+                seen_then, t_then, effectors_then, ball_then = earlier
+                points, scales, cues = self._limb_cues(f, t_then, seen_then, effectors_then, ball_then)
+            if points is not None:          # estimates of where the ball was then: at their own time
+                f.tracker.add_points(t_then, points, scales)
+                points = scales = None
+        else:
+            points, scales, cues = self._limb_cues(f, t, seen)
         hit = f.tracker.add(t, origins, directions, distances, points, scales)
         networks = delta                  # what the networks said, for the frame log
         if hit is not None:
@@ -584,25 +612,32 @@ class CannonLoop:
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
 
-    def _limb_cues(self, f: "_Flight", t: float, seen: dict):
-        """The limb vision DNNs' estimates of where the ball is now (``seen``: each limb's
+    def _effectors(self) -> dict:
+        """Each limb's end effector position now (world, m)."""
+        d = self.body.data
+        return {name: d.site_xpos[self.body.group(name).end_effector_site].copy() for name in self.workspaces}
+
+    def _limb_cues(self, f: "_Flight", t: float, seen: dict, effectors=None, truth=None):
+        """The limb vision DNNs' estimates of where the ball was at ``t`` (``seen``: each limb's
         discrepancy), those the tracker takes (the class docstring's ``limb_vision``): points
         (k, 3), their scales (k,), and ``{limb: error}`` against the ball's true position (m;
-        logged, never used). ``(None, None, {})`` when there are none."""
+        logged, never used). ``(None, None, {})`` when there are none. ``effectors`` and
+        ``truth``: the end effectors and the ball at ``t`` (default: now)."""
         if not seen or not f.tracker.ready:
             return None, None, {}
         d = self.body.data
+        effectors = self._effectors() if effectors is None else effectors
         now = f.tracker.predict([t])[0]
         points, scales, names = [], [], []
         for name, discrepancy in seen.items():
-            effector = d.site_xpos[self.body.group(name).end_effector_site]
+            effector = effectors[name]
             if np.linalg.norm(effector - now) < LIMB_VISION_RANGE_M:
                 points.append(effector - discrepancy)
                 scales.append(self.limb_scales[name])
                 names.append(name)
         if not points:
             return None, None, {}
-        truth = d.xpos[f.ball.body]
+        truth = d.xpos[f.ball.body] if truth is None else truth
         return np.array(points), np.array(scales), {n: round(float(np.linalg.norm(p - truth)), 4)
                                                     for n, p in zip(names, points)}
 
@@ -729,6 +764,7 @@ class _Flight:
     aim: object = None
     desired: np.ndarray | None = None
     held: np.ndarray | None = None      # the limb's muscle lengths when its plan ended (its reflex's reference)
+    limb_pending: tuple | None = None   # (DeferredLimbs, time, end effectors, ball) of the frame before
     head: object = None
     head_gaze: np.ndarray | None = None
     steps: int = 0

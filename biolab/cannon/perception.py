@@ -77,10 +77,9 @@ class Foveation:
         Run them through :class:`biolab.nets.QuantizedVisionStack` (the control step's fast path,
         one int8 product per eye and front); ``False``: float32 :class:`biolab.nets.VisionStack` objects.
     limb_vision:
-        A :class:`biolab.eval.LimbVision` (the limb vision DNNs of any limbs and eyes), run in the
-        same int8 stack: the paper's 10 vision DNNs of a control step in one stack. They must
-        have the foveation networks' retina, and in the int8 stack their hidden widths (their
-        front may differ); float32, they run in a stack of their own.
+        A :class:`biolab.eval.LimbVision` (the limb vision DNNs of any limbs and eyes), in a stack
+        of their own beside the foveation networks' (int8: one product per eye and front, as
+        theirs). They must have the foveation networks' retina.
     threads:
         torch threads of the product (default :data:`STACK_THREADS`).
     """
@@ -91,38 +90,49 @@ class Foveation:
         self.threads = STACK_THREADS if threads is None else max(int(threads), 1)
         self.int8 = bool(int8)
         self.limb_vision = limb_vision
-        models, inputs = [left, right], [0, 1]
+        self.stack = QuantizedVisionStack([left, right], [0, 1]) if self.int8 else VisionStack([left, right])
+        self.limb_stack = None
         if limb_vision is not None:
-            _check_shared(left, limb_vision.models, one_stack=self.int8)
-            if self.int8:
-                models, inputs = models + list(limb_vision.models), inputs + list(limb_vision.inputs)
-        self.stack = QuantizedVisionStack(models, inputs) if self.int8 else VisionStack(models)
+            _check_shared(left, limb_vision.models)
+            # the int8 stack's inputs are the eyes its networks read (some limbs may have one eye's only)
+            self._limb_eyes = sorted(set(limb_vision.inputs))
+            self.limb_stack = (QuantizedVisionStack(list(limb_vision.models),
+                                                    [self._limb_eyes.index(i) for i in limb_vision.inputs])
+                               if self.int8 else limb_vision.stack)
 
-    def see(self, onv: np.ndarray) -> tuple[np.ndarray, dict]:
+    def see(self, onv: np.ndarray, defer: bool = False) -> tuple[np.ndarray, dict | "DeferredLimbs"]:
         """(2, F) raw ONVs (left, right) → the (2, 2) per-eye (Δθ, Δφ) degrees, and each limb's
         estimated discrepancy ``{limb: (3,)}`` (end effector − foveated ball, m; the mean of its
         eyes' networks; empty without limb vision networks).
 
-        The product runs on :attr:`threads` torch threads (:data:`STACK_THREADS`).
+        The products run on :attr:`threads` torch threads (:data:`STACK_THREADS`). ``defer``:
+        the limb vision networks run in a worker thread on one torch thread, the foveation
+        networks meanwhile on one more, and the discrepancies come as a :class:`DeferredLimbs`
+        whose ``result()`` waits for them: the cannon loop's physics steps run while they are
+        computed (:data:`biolab.cannon.loop.DEFAULTS`, ``limb_vision_lag``).
         """
         import torch
 
         onv = np.asarray(onv, dtype=np.float32)
         if onv.ndim != 2 or onv.shape[0] != 2:
             raise BiolabError(f"foveation expects both eyes' ONVs shaped (2, F), got {onv.shape}")
+        x = torch.from_numpy(np.ascontiguousarray(onv[:, None, :]))
         threads = torch.get_num_threads()
+        if defer:
+            torch.set_num_threads(1)         # one core each; DeferredLimbs.result() restores the count
+            limbs = DeferredLimbs(self, x, threads)
+            return np.stack(_run(self.stack, x)), limbs
         torch.set_num_threads(self.threads)
         try:
-            with torch.no_grad():
-                x = torch.from_numpy(np.ascontiguousarray(onv[:, None, :]))
-                out = self.stack(x)
-                if self.limb_vision is not None and not self.int8:
-                    out = out + self.limb_vision.stack(x[self.limb_vision.inputs])
+            return np.stack(_run(self.stack, x)), self._limbs(x)
         finally:
             torch.set_num_threads(threads)
-        out = [o[0].numpy().astype(float) for o in out]
-        limbs = {} if self.limb_vision is None else self.limb_vision.discrepancies(out[2:])
-        return np.stack(out[:2]), limbs
+
+    def _limbs(self, x) -> dict:
+        if self.limb_stack is None:
+            return {}
+        inputs = self._limb_eyes if self.int8 else list(self.limb_vision.inputs)
+        return self.limb_vision.discrepancies(_run(self.limb_stack, x[inputs]))
 
     def __call__(self, onv: np.ndarray) -> np.ndarray:
         """(2, F) raw ONVs (left, right) → (2, 2) per-eye (Δθ, Δφ) degrees (:meth:`see`'s first part)."""
@@ -142,6 +152,55 @@ class Foveation:
                 d.ctrl[body.eye_actuators[(side, angle)]] = goal
                 out[e, a] = np.degrees(goal)
         return out
+
+
+def _run(stack, x) -> list[np.ndarray]:
+    """A stack's outputs for one batch of ONVs, float64."""
+    import torch
+
+    with torch.no_grad():
+        return [o[0].numpy().astype(float) for o in stack(x)]
+
+
+class DeferredLimbs:
+    """The limb vision networks' discrepancies of one vision frame, computed in a worker thread
+    (:meth:`Foveation.see` with ``defer``); :meth:`result` waits for them.
+
+    The worker runs the limb vision stack on one torch thread while the caller goes on (the
+    cannon loop: the foveation networks, the tracking and ten MuJoCo steps, which leave the
+    other core free; torch and MuJoCo release Python's lock while they compute). The result does
+    not depend on when it is asked for.
+    """
+
+    def __init__(self, foveation: Foveation, x, threads: int):
+        import threading
+
+        self._out, self._error, self._threads = {}, None, threads
+
+        def work():
+            try:
+                self._out = foveation._limbs(x)
+            except BaseException as exc:     # raised again in the caller's thread by result()
+                self._error = exc
+
+        self._thread = threading.Thread(target=work, name="limb-vision", daemon=True)
+        self._thread.start()
+
+    def result(self) -> dict:
+        """``{limb: (3,)}``, as :meth:`Foveation.see` returns it undeferred (:meth:`close` first)."""
+        self.close()
+        if self._error is not None:
+            raise self._error
+        return self._out
+
+    def close(self) -> None:
+        """Wait for the worker and restore torch's thread count, which ``see`` set to one."""
+        import torch
+
+        self._thread.join()
+        if self._threads is not None:
+            torch.set_num_threads(self._threads)
+            self._threads = None
 
 
 class OracleFoveation:
@@ -180,9 +239,9 @@ class OracleFoveation:
         return out
 
 
-def _check_shared(foveation, limb_models, one_stack: bool) -> None:
+def _check_shared(foveation, limb_models) -> None:
     """Refuse, in one line, limb vision networks that cannot run beside the foveation networks:
-    another retina (the ONVs would not be theirs), or, in ``one_stack``, other hidden widths."""
+    another retina (the ONVs would not be theirs)."""
     from ..train import trained_retina
 
     def retina(m):
@@ -195,13 +254,6 @@ def _check_shared(foveation, limb_models, one_stack: bool) -> None:
             raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network saw another retina "
                               f"({retina(m)}) than the foveation networks ({retina(foveation)}); synthesize its "
                               "data with the same layout and retina seed")
-        if not one_stack:
-            continue
-        hidden = list(m.net.config["hidden"])
-        if hidden != list(foveation.net.config["hidden"]):
-            raise BiolabError(f"cannon: the {eye}-eye {complex} limb vision network's hidden layers {hidden} are "
-                              f"not the foveation networks' {list(foveation.net.config['hidden'])}; one stack runs "
-                              "them all: train it with `biolab train limb` and the same --net hidden=")
 
 
 def sight_lines(eyes, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
