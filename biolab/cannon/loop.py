@@ -589,8 +589,7 @@ class CannonLoop:
                 point = f.tracker.predict([f.aim.time])[0]
                 p = replace(f.aim, point=point, distance=float(self.workspaces[f.limb].gap(point[None])[0]))
             else:
-                effectors = {name: d.site_xpos[body.group(name).end_effector_site] for name in self.workspaces}
-                p = plan(f.tracker, t, self.workspaces, f.eyes_y, effectors, keep=f.limb)
+                p = plan(f.tracker, t, self.workspaces, f.eyes_y, self._effectors(), keep=f.limb)
             if p is not None and f.limb is None and not commits(p, f.tracker.spread(p.time), t):
                 p = None              # not sure enough yet where the ball goes, or out of reach: wait
             if p is not None:
