@@ -133,7 +133,7 @@ def summary_rows(res: dict) -> list[str]:
     return [f"| 10 vision DNNs, one control step, batched, the paper's raw ONV (best variant) | {res['best_ms']:.1f} ms "
             f"(weights alone {res['ms']['floor']:.1f} ms) | <= {res['bar_ms']} ms | "
             f"{common.verdict(res['pass'])} |",
-            f"| 10 vision DNNs, one control step, as the cannon runs them (int8, 3,600-input fronts) | "
+            f"| 10 vision DNNs, one control step, with the cannon's fronts (int8, 3,600 inputs, one stack) | "
             f"{res['fronts_ms']:.1f} ms | <= {res['bar_ms']} ms | {common.verdict(res['fronts_pass'])} |"]
 
 

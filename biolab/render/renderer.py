@@ -37,7 +37,7 @@ class RetinaRenderer:
 
         Mitsuba traces its whole integrator in Python and C++ on every call, even when the
         kernel comes from the cache: 1.7 ms of a 3.6 ms frame of the cannon's two retinas, and
-        12 ms of a 190 ms synthesis chunk. A frozen function records the kernel launches once
+        12 ms of a 200 ms synthesis chunk. A frozen function records the kernel launches once
         and replays them with the current inputs. The replay follows what Dr.Jit traverses in
         the scene and the sensor: new poses and seeds, moved and resized shapes, BSDF values,
         a mesh's vertex positions and its rebuilt BVH (the same ONVs to the bit over 60 calls;
