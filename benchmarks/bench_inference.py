@@ -35,7 +35,7 @@ import time
 import common
 
 BAR_MS = 5.0
-#: The limb vision networks' front in the cannon's configuration (README "Limb vision DNNs").
+#: The limb vision networks' front in the cannon's configuration (docs/limb_vision.md).
 LIMB_FRONT = "luminance"
 
 

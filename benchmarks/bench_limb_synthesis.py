@@ -14,7 +14,7 @@ against its two parts, interleaved in one process in rounds of ``SAMPLES`` each:
   retinas in one kernel call), what batching renders could at best speed up.
 
 Medians over rounds; ``render_share`` = frame / sample says what share of a sample the render is.
-There is no bar: the figure sizes datasets (README, "Limb vision DNNs").
+There is no bar: the figure sizes datasets (docs/limb_vision.md).
 
 Run: ``.venv/bin/python benchmarks/bench_limb_synthesis.py [--quick] [--json PATH]``.
 """

@@ -440,7 +440,7 @@ def test_perfect_eyes_intercept(body):
     from biolab.cannon import CannonLoop
 
     loop = CannonLoop(None, None, seed=0, body=body)
-    result = loop.shoot(0)    # one of the 88 of 100 this motor side intercepts (README "The cannon")
+    result = loop.shoot(0)    # one of the 88 of 100 this motor side intercepts (docs/cannon.md)
     assert result.intercepted and result.touched == result.limb == result.aim
     # every frame shows the world at its own time, so perfect lines of sight fit the flight exactly
     assert result.aim_error < 1e-3 and result.foveation_error < 3

@@ -1,7 +1,7 @@
 """The motor DNNs: teacher data (resume, determinism), network sizes, training, closed loop.
 
 Trials here are short (a 0.1 s plan, 0.16 s in all) so the whole file runs in well under a
-minute; the real settings are the README's.
+minute; the real settings are docs/motor_networks.md's.
 """
 
 import mujoco
@@ -137,7 +137,7 @@ def test_coordination_dnn_learns_the_objective(body, dataset, tmp_path):
     come to score far better on the steps it is trained on than the constant tone (which scores
     1: the objective is relative to it). (Two short
     training trials are too few to generalise to the third, so the best model by validation is
-    an early one: the README measures generalisation at scale.)"""
+    an early one: docs/motor_networks.md measures generalisation at scale.)"""
     import torch
 
     relative = {"loss": "relative"}
@@ -646,7 +646,7 @@ def test_warm_started_teacher_meets_the_cold_teachers_optimum(body):
     """Synthesis warm-starts the static optimisations. Along a reach the warm solver produces the
     cold solver's torques (its residual, to 1e-6 of the torque); the activations agree only up to
     the problem's nearly flat directions (redundant muscles whose effort weight, 1e-4, is below
-    the solvers' tolerances), which is part of the labels' step-to-step jitter (README)."""
+    the solvers' tolerances), which is part of the labels' step-to-step jitter (docs/motor_networks.md)."""
     m, d = body.model, body.data
     target = start_random_reach(body, "left_arm", np.random.default_rng(5))
     features = MotorFeatures.of(body, "left_arm")

@@ -93,7 +93,7 @@ class Body:
         bias (``mju_muscleGain``, ``mju_muscleBias``) at their current lengths and τ the gravity
         torque less the passive joint torque. The result balances gravity while keeping every
         muscle as close to ``floor`` as it can: that co-contraction is what makes the balance
-        stable (with ``floor`` near zero the upright equilibrium buckles, see the README).
+        stable (with ``floor`` near zero the upright equilibrium buckles, see docs/body.md).
 
         Returns
         -------

@@ -182,7 +182,7 @@ class BodyScene:
         # The one mesh sits in a shape group seen through one identity instance: Mitsuba builds
         # a top-level Embree BVH at "high" quality (spatial splits) but a nested one at Embree's
         # default quality, up to 2.6x faster to rebuild every frame for the same triangles
-        # (README, benchmarks/bench_bridge.py), at a negligible cost per ray.
+        # (docs/bridge.md, benchmarks/bench_bridge.py), at a negligible cost per ray.
         if c["nested_bvh"]:
             scene["bodygroup"] = {"type": "shapegroup", "body": mesh}
             scene["bodyview"] = {"type": "instance", "shapegroup": {"type": "ref", "id": "bodygroup"}}

@@ -18,7 +18,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
     of ``scale``. ``familiar_size=False`` leaves vergence the tracker's only depth cue (the
-    ablation of README "The cannon"). ``neck``: a neck coordination or voluntary DNN's model file for the head
+    ablation of docs/cannon.md). ``neck``: a neck coordination or voluntary DNN's model file for the head
     controller (:class:`~biolab.cannon.loop.CannonLoop`'s ``neck``); ``limbs``: limb voluntary DNNs'
     model files, each in place of its limb's teacher (its ``limbs``); ``reflexes``: reflex DNNs' model
     files, each beside its complex's voluntary DNN (its ``reflexes``); ``limb_vision``: limb vision

@@ -5,7 +5,7 @@ covers on a retina, ``Ω = 2π (1 − cos ρ)`` with ``sin ρ = r / d``, gives i
 alone (:mod:`biolab.cannon.perception`) measures depth poorly far away: its error grows as d² over
 the 63 mm baseline, about 1 m per degree at 2 m, and the ballistic tracker was sure of a flight
 only 0.4-0.5 s before it arrived. The size of the image does not depend on the baseline: on the
-loop's frames its per-frame distance error is 3-4% (median) at 0.5-3 m (README "The cannon").
+loop's frames its per-frame distance error is 3-4% (median) at 0.5-3 m (docs/cannon.md).
 
 What the retina sees of the ball
 --------------------------------

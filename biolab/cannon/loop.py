@@ -94,8 +94,8 @@ from .perception import BallTracker, Foveation, OracleFoveation, fovea_mask, fov
 from .shots import FLIGHT_TIME_S, Shot, draw_shot
 
 #: Defaults of the loop, in one place. Vision at 50 Hz: at 41.7 Hz the loop ran 1.1-1.16x as fast,
-#: but the eyes lost more balls (the main job 190 / 200 over two seeds, against 196 / 200; README,
-#: The cannon: "vision at 41.7 Hz").
+#: but the eyes lost more balls (the main job 190 / 200 over two seeds, against 196 / 200; docs/cannon.md,
+#: "A later stop: where the rest goes, and vision at 41.7 Hz").
 DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
                 head_every=5, familiar_size=True, limb_vision_lag=True)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
@@ -111,7 +111,7 @@ STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "mot
 #: spin, so the networks' two torch threads (:data:`biolab.cannon.perception.STACK_THREADS`) get
 #: the cores (the 10 vision DNNs' stack right after a render: 5.5 against 11.7 ms on 2 cores), and
 #: Embree's rebuild of the body's 9.8k triangles ran faster on one worker than on two. Shot by
-#: shot against the full pool throughout and the stack on one thread: README "The cannon", Speed.
+#: shot against the full pool throughout and the stack on one thread: docs/cannon.md, "Speed".
 SYNC_DRJIT_THREADS = 1
 VISION_DRJIT_THREADS = 1
 #: Aim-point change (m) that re-plans the limb's path.
@@ -136,7 +136,7 @@ COMMIT_LATE_SPREAD_M = 0.25
 #: 100 shots of the main job had gaps of 6.6 cm (median) to 16.6 cm (99th percentile); the one
 #: outlier, 2.19 m, was shot 71's first plan: an early fit (standard error 0.24 m, under the
 #: late limit) whose depth put the ball's crossing of the eyes' plane 0.17 s ahead, 2 m up and
-#: 2.4 m away. The leg went for it, was held to that time, and missed (README, The cannon).
+#: 2.4 m away. The leg went for it, was held to that time, and missed (docs/cannon.md).
 COMMIT_GAP_M = 0.3
 #: A plan whose interception time passed this long ago (s) while the ball still flies was made on
 #: a wrong fit, and is made again from the tracker's prediction now (a frozen plan would keep

@@ -5,7 +5,7 @@ The main job (``make demo``) needs foveation networks that see the body scene. N
 the lab (nothing downloads at run time), so :func:`default_models` makes them at a reduced
 scale, :data:`RECIPE`: a body-scene foveation dataset (``biolab synth foveation --scene body``)
 and the paper's network trained on it for each eye. The measured cost on the 2-core machine is
-in the README ("The cannon").
+in the docs/cannon.md.
 
 The cache lives in ``$BIOLAB_CACHE`` (default ``~/.cache/biolab``) under ``cannon-<key>``,
 where ``key`` is the digest of the recipe together with the body scene's digest: a changed
@@ -32,7 +32,7 @@ from pathlib import Path
 #: 1M sphere pairs), the paper's hidden layers behind the red-ON front (:mod:`biolab.nets.fronts`:
 #: 3,600 inputs), labels compressed with a 2° knee (:mod:`biolab.nets.scaled`), 8 epochs per eye.
 #: On the raw ONV with plain MSE the same network and data learnt almost nothing beyond the
-#: fovea (README "The cannon").
+#: fovea (docs/cannon.md).
 RECIPE = {
     "synth": {"n": 100000, "seed": 0, "spp": 1, "batch": 32, "chunk": 256, "scene": "body"},
     "train": {"epochs": 8, "batch": 256, "lr": 3e-4, "lr_decay": 1e-4, "seed": 0, "patience": 10,

@@ -400,7 +400,7 @@ class BallTracker:
     than any single triangulation. Where a frame also gives an eye's distance to the ball (the
     familiar-size cue), the log of the fitted distance over it is one more residual, an error of
     :data:`SIZE_SCALE` weighing like one of :data:`ANGLE_SCALE_DEG`: on recorded shots this
-    halved the error of the predicted arrival 0.3-0.7 s ahead (README "The cannon"). The
+    halved the error of the predicted arrival 0.3-0.7 s ahead (docs/cannon.md). The
     weighted linear fit of the triangulated points (weights 1/distance⁴) starts it; each later
     fit starts from the previous one.
 

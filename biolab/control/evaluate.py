@@ -1,6 +1,6 @@
 """How well the teacher does what it is asked: reaches across the workspace, with its residuals.
 
-The figures reported (and the issue's bounds) are those of :func:`reach_trials`; the README gives
+The figures reported (and the issue's bounds) are those of :func:`reach_trials`; docs/motor_control.md gives
 the command and the measured values.
 """
 

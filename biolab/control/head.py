@@ -12,7 +12,7 @@ neck muscles, with choices that make the law ask only for what the neck can deli
    task law bends the neck into an S (upper levels flexed, lower ones extended) whose spring and
    gravity torques the muscles cannot produce; sharing the rotation in proportion to the ranges
    of motion instead puts most of an axial turn on C1/C2, whose spring torque only the few
-   short suboccipital muscles could balance. Both measured in the README.
+   short suboccipital muscles could balance. Both measured in docs/motor_control.md.
 2. **A minimum-jerk turn** (:class:`HeadController`): the orientation follows a smooth path
    instead of a step, which halves the peak angular acceleration the muscles must produce.
 3. **Warm-started static optimisation** (:mod:`biolab.control.static_opt`): the same optimum as
@@ -159,7 +159,7 @@ class HeadController:
     floor
         Co-contraction floor of the static optimisation (``Teacher``'s ``rest_activation``).
         Solving every step, the feedback alone keeps the hold stable: 0 and 0.1 gave the same
-        errors to 0.01° (README), so the default is least effort.
+        errors to 0.01° (docs/motor_control.md), so the default is least effort.
     posture_kp, posture_kd
         Gains of the null-space law towards :func:`neck_posture` of the target.
     turn, replan
@@ -168,7 +168,7 @@ class HeadController:
         Solve the static optimisation every ``every`` control steps; in between, the controls
         keep driving the muscles towards the last solution's activations
         (:func:`~biolab.control.ctrl_for_activation`, microseconds), which is what makes the
-        controller cheap enough for a 2 ms loop (README: cost per step and accuracy for 1 and 5).
+        controller cheap enough for a 2 ms loop (docs/motor_control.md: cost per step and accuracy for 1 and 5).
     coordination
         A trained neck coordination DNN (:func:`biolab.train.load_model` of
         ``coordination/model.pt``, ``biolab train motor`` on neck data): it chooses the
@@ -355,7 +355,7 @@ def max_head_moments(body, tolerance: float = 0.01) -> dict[str, float]:
     the head against gravity and the passive springs, on all 21 cervical DOFs at once, with
     activations in [0, 1] at the muscles' upright lengths. The largest such ``s`` (bisection on
     the static optimisation's residual, to ``tolerance`` N·m) is the model's maximum isometric
-    moment, comparable to measured neck strength (README). ``flexion`` exerts the chin down.
+    moment, comparable to measured neck strength (docs/motor_control.md). ``flexion`` exerts the chin down.
     """
     from .muscles import force_affine, moment_matrix
     from .static_opt import solve_activations

@@ -36,7 +36,7 @@ from .teacher import TASK_OMEGA, MinimumJerk, Teacher
 #: released slowly (deactivation 40 ms and slower at low activation), and the teacher's own
 #: desired activations, executed that way, end 5 cm (median) off 10 left-arm targets where the
 #: teacher ends 0.4 cm off; with a floor of 0.15-0.25 the muscles stay in the fast range of their
-#: dynamics, stiffer and damped by their force-velocity curve, and end 1.0-1.4 cm off (README).
+#: dynamics, stiffer and damped by their force-velocity curve, and end 1.0-1.4 cm off (docs/motor_networks.md).
 MOTOR_TONE = 0.25
 #: Bandwidth ω (rad/s) of the task law whose demand the coordination DNN meets (the teacher's
 #: :data:`~biolab.control.teacher.TASK_OMEGA` is 10). The network is trained on the teacher's

@@ -173,7 +173,7 @@ class Demand:
         so ``‖H s‖² ≤ ‖s‖²`` is the part of the residual the effector feels, in the residual's
         units. The static optimisation puts almost none of its residual there (it could: the
         muscles can move the hand as asked), a network trained on ``‖s‖²`` alone need not
-        (README, motor networks).
+        (docs/motor_networks.md).
         """
         N = self._free
         P = np.zeros((3, self.weight.shape[0]))

@@ -6,7 +6,7 @@ The paper's foveation networks learn from a sphere on a black background (``scen
 Looking out of the seated body (:class:`biolab.bridge.BodyScene`) the eyes see a grey sky, the
 floor, the stool, the cannon and their own limbs; networks trained on the empty scene answer
 with nonsense there (the 300k-pair default network's (Δθ, Δφ) stays near (40°, 10°) wherever
-the ball is; README "The cannon"). So the cannon's networks learn from this scene: the same
+the ball is; docs/cannon.md). So the cannon's networks learn from this scene: the same
 label (:mod:`biolab.data.targets`), the same dataset format (``biolab.foveation/1``, trained by
 the same :func:`biolab.train.fit`), with ``scene = "body"``.
 

@@ -83,7 +83,7 @@ DEFAULT_CHUNK = 8            # trials per chunk: 4,000 samples
 #: Steps between recorded static optimisation problems (``torque``, ``factor``). Consecutive
 #: 2 ms steps pose nearly the same problem, and each costs (D, M+1+D) floats, 16 KB on the arm:
 #: every 2nd step halves the store (4 MB per arm trial before compression); the coordination
-#: DNN's measured results (README) used every 2nd step.
+#: DNN's measured results (docs/motor_networks.md) used every 2nd step.
 FACTOR_EVERY = 2
 NOISE_TAU_S = 0.05
 PUSH_S = 0.04
@@ -157,7 +157,7 @@ class MotorSynthConfig:
         The teacher's task-law bandwidth (rad/s): the stiffness of the law whose demand it meets
         (its labels). Default the complex's teacher's: :data:`~biolab.control.head.HEAD_OMEGA`
         for the neck, :data:`~biolab.control.teacher.TASK_OMEGA` for the limbs. A stiffer
-        teacher is fragile under the data's noise (README, motor networks: at 40/s a third of
+        teacher is fragile under the data's noise (docs/motor_networks.md: at 40/s a third of
         the neck's turns ended more than 20° off).
     problem_omega:
         The task law at which the recorded problem (``torque``, ``factor``, ``limits``,

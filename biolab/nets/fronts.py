@@ -5,18 +5,18 @@ sphere on black. Looking out of the seated body (the cannon's scene) the retina 
 sky, the floor, the stool and the body's own moving limbs; the ball is a few photoreceptors
 among thousands of bright, varied ones. Trained on the raw ONV, the paper's network learnt there
 almost nothing beyond the fovea (median error larger than the ball's eccentricity from 2° out,
-100k pairs; README "The cannon").
+100k pairs; docs/cannon.md).
 
 Primate retinas do not send irradiance down the optic nerve: ganglion cells send contrasts,
 among them the red-green opponent signal of the midget pathway, in which a red object pops out
 of a grey or skin-coloured surround. :class:`RedOn` is that signal for the cannon's red ball,
 the rectified ``R − max(G, B)`` of each photoreceptor (ON cells: only the positive half), one
 value per photoreceptor. With it the same network and data foveate to 0.21° median within 1° and
-0.9° at 2-5° (README "The cannon"). It is a prior about the target's colour, so networks for
+0.9° at 2-5° (docs/cannon.md). It is a prior about the target's colour, so networks for
 targets of any colour (the sphere scene's greys and tints) keep :class:`RawOnv`.
 :class:`Luminance` is the achromatic signal of the parasol pathway, one value per photoreceptor
 too: the cannon's limb vision networks read it (they must see the limbs, to which red-ON is
-blind), so that all 10 vision DNNs of a control step take 3,600 inputs (README "Limb vision DNNs").
+blind), so that all 10 vision DNNs of a control step take 3,600 inputs (docs/limb_vision.md).
 
 Fronts have no parameters: a trained model stores only the front's name
 (:func:`biolab.train.load_model` rebuilds it), and :func:`make_front` is the registry.

@@ -13,7 +13,7 @@ it:
   capacity on the far periphery, where errors are tens of degrees, and none on the fovea, where
   the last corrective saccades and pursuit need tenths (measured in the body scene, 100k pairs:
   median error within 1° of the fovea 0.21° with k = 2°, against 0.72° with k = 0, same
-  network, data and epochs; README "The cannon"). Errors become roughly relative to the
+  network, data and epochs; docs/cannon.md). Errors become roughly relative to the
   eccentricity, as human saccades' are. ``k = 0`` is the plain MSE of the paper.
 
 A model may instead be **bounded**: its outputs pass through a logistic function into (0, 1),

@@ -11,7 +11,7 @@ The paper (footnote 5) trains with MSE and Adam, "learning rate η = 10⁻⁶, s
 
 The lab's default is **B** (``lr = 1e-3``, ``lr_decay = 1e-6``); the Section 7 learning-rate sweep
 (``biolab experiments --sweep learning_rate``) trains reading A's whole list 10⁻¹…10⁻¹¹ and
-reading B side by side, so the choice is measured, not asserted (README, "Section 7").
+reading B side by side, so the choice is measured, not asserted (docs/section7.md).
 
 The paper gives no batch size; it reports under 10 s per epoch of 0.9M pairs on a Titan X, i.e.
 ≥ 90,000 samples/s, which only batches of hundreds reach, so the default is 256.

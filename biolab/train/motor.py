@@ -17,7 +17,7 @@ DNN's input is the stored voluntary state without its last M values, the current
   by the torque it costs. The network then inherits the task law the data's problems were posed
   at (``biolab synth motor --problem-omega``): the coordination DNN's laws, 40/s on the neck and
   20/s on the limbs. After one DAgger round it meets the neck's, the hand's and the foot's bars
-  (README, motor networks); behaviour cloning met neither the neck's nor the hand's.
+  (docs/motor_networks.md); behaviour cloning met neither the neck's nor the hand's.
 - ``part="reflex"``: reflex inputs → desired activations during the hold (steps from
   ``hold_step`` on). With a ``base_model`` (the trained voluntary DNN) the label is the teacher's activation
   minus the voluntary DNN's prediction: the reflex learns what the voluntary DNN leaves undone,
@@ -32,7 +32,7 @@ DNN's input is the stored voluntary state without its last M values, the current
   its voluntary DNN alone. Why the objective: a voluntary DNN trained on the objective does not
   imitate the labels (it spends about 80% of the teacher's effort), so the labels' residual is
   the difference between two solutions, not an error to correct. A reflex fitted to it made the
-  right arm's reaches worse: 5.7 cm against 1.8 cm without it (README, motor networks). On the
+  right arm's reaches worse: 5.7 cm against 1.8 cm without it (docs/motor_networks.md). On the
   objective the reflex can only lower the cost of the problems the hold poses, from what the
   strains and strain rates tell it.
 - ``part="coordination"``: the coordination DNN, ``(q, q̇, τ)`` → activations in (0, 1)
@@ -46,25 +46,25 @@ DNN's input is the stored voluntary state without its last M values, the current
   objective five times the hold's on the left arm) dominate the loss; divided, the same
   network's reaches ended 6.2 cm off instead of 10.3 (median, 20 targets; 95th percentile 9.8
   against 24.0; prototype, 496 trials, 16,000 steps), and with ``biolab train motor`` on 512
-  trials 9.2 instead of 9.5 (95th percentile 19.4 against 25.3; README). Why not the labels: imitating them
+  trials 9.2 instead of 9.5 (95th percentile 19.4 against 25.3; docs/motor_networks.md). Why not the labels: imitating them
   (behaviour cloning) weighs every muscle alike, while the residual weighs an activation error by the torque it costs, in the kinetic metric,
   with the constraint forces eliminated and the joint limits able to push, not pull
   (:func:`limit_forces`); many activation patterns give nearly
   the same torque and the objective does not insist on the teacher's. Measured on the left
-  arm (README, motor networks), the reaches a coordination DNN drives end about a third as far
+  arm (docs/motor_networks.md), the reaches a coordination DNN drives end about a third as far
   off as behaviour cloning's (7.2 against 19.9 cm, trained with a cosine step size), not yet
   within the bar. Its validation figure is the mean
   relative objective (the tone scores 1), not an MSE.
   Option ``task_weight`` ``β`` adds ``β ‖H s‖²``, the residual the effector feels
   (``Demand.task_factor``): the teacher leaves almost none there, a network trained on the
-  kinetic metric alone leaves much (README, motor networks).
+  kinetic metric alone leaves much (docs/motor_networks.md).
   Option ``loss`` ``"log"`` (the default) trains on the logarithm of each sample's relative
   objective. No step's minimiser changes, but each step's gradient is divided by its current
   objective: halving a step's objective gains as much on a small demand as on a large one. On
   the relative objective itself a step that needs little torque counts for little however far
   the network is from that step's optimum (its validation steps' median residual was 34 times
   the teacher's optimum while the mean was within 1.3), and its reaches ended farther off
-  (README, motor networks). The validation figure is then the geometric mean of the relative
+  (docs/motor_networks.md). The validation figure is then the geometric mean of the relative
   objective.
 - ``part="coordination"`` with option ``paced``: the *paced* coordination DNN. Its inputs end with the
   current activations and its outputs lie within what activation dynamics reach from them in
@@ -74,7 +74,7 @@ DNN's input is the stored voluntary state without its last M values, the current
   labels' optimum. The unpaced DNN gives the optimum without those bounds, which the controller
   approaches as fast as activation dynamics allow; on the arm its commanded activations changed
   twice as much from step to step as the labels'. Measured, the paced network does worse
-  (README, motor networks): its one-step choices compound.
+  (docs/motor_networks.md): its one-step choices compound.
 """
 
 from __future__ import annotations
@@ -297,7 +297,7 @@ class MotorData(ChunkedData):
         step's ``(C, d, B)`` does not depend on it, and only the bounds the output layer puts on
         the next activation move. Without the redraw the network only ever saw activations
         within the data's noise (0.02) of the teacher's and, driving the arm itself, let them
-        sink (README, motor networks). The labels of redrawn samples are not the teacher's
+        sink (docs/motor_networks.md). The labels of redrawn samples are not the teacher's
         any more; the objective does not read them. Other parts: unchanged.
         """
         if not self.paced:

@@ -12,7 +12,7 @@ Scales (:data:`SCALES`):
 - ``reduced``: each retina pooled 2 rings × 6 photoreceptors per ring (300 receptive fields, 900
   inputs; :mod:`biolab.train.study_data`), hidden widths divided by 10 (rounded up, at least 2),
   the first 8,192 pairs, at most 20 epochs, batch 128. Runs the whole study on 2 cores in under
-  an hour (README, "Section 7").
+  an hour (docs/section7.md).
 - ``tiny``: pooled 8 × 18 (25 fields, 75 inputs), widths ÷ 100, 512 pairs, 3 epochs: for tests.
 """
 
