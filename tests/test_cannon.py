@@ -946,3 +946,51 @@ def test_the_shipped_motor_networks_fit_this_body_and_drive_the_cannon_by_defaul
                                                    "coordination": 0, "paper_dnns": 2}
     with pytest.raises(BiolabError, match="--motor 'none' is not one of networks, teachers"):
         cannon_run(tmp_path / "x", 1, *tiny_models, motor="none")
+
+
+def test_limb_frames_record_the_loops_frames_near_each_limb_and_resume(tmp_path, body):
+    """``run_cannon(limb_frames=...)``: every vision frame with the ball within the radius of a
+    limb's end effector becomes a ``biolab.limb/1`` sample of that limb (labels against MuJoCo's
+    kinematics from the stored qpos), a resumed run adds only the new shots' frames, another loop
+    configuration is refused, and the data trains (and fine-tunes) a limb vision network."""
+    import mujoco
+    import zarr
+
+    from biolab.body.groups import LIMBS
+    from biolab.cannon import CannonLoop
+    from biolab.cannon.run import run_cannon
+    from biolab.data.limb_frames import RADIUS_M
+    from biolab.train import LimbData, fit
+
+    loop = CannonLoop(None, None, seed=0, body=body)
+    frames = tmp_path / "frames"
+    first = run_cannon(loop, 2, tmp_path / "run", progress=False, limb_frames=frames)
+    groups = {name: zarr.open_group(str(frames / name), mode="r") for name in LIMBS}
+    assert all(g.attrs["shots"] == 2 and g.attrs["source"] == "cannon" for g in groups.values())
+    counts = {name: int(g.attrs["n"]) for name, g in groups.items()}
+    aimed = first.results[0].aim
+    assert counts[aimed] >= 3, counts              # the ball comes near the limb it was aimed at
+    m, d = body.model, body.data
+    for name, g in groups.items():
+        for i in range(counts[name]):
+            d.qpos[:] = g["qpos"][i]
+            mujoco.mj_forward(m, d)
+            effector = d.site_xpos[body.group(name).end_effector_site]
+            np.testing.assert_allclose(g["effector"][i], effector, atol=1e-6)
+            np.testing.assert_allclose(g["label"][i], g["effector"][i] - g["target"][i], atol=1e-6)
+            assert np.linalg.norm(g["label"][i]) <= RADIUS_M + 1e-6
+            assert (g["onv"][i] > 0).any(axis=1).all()       # both eyes saw something
+    before = {name: np.asarray(g["label"][:counts[name]]) for name, g in groups.items()}
+    run_cannon(loop, 3, tmp_path / "run", progress=False, limb_frames=frames)   # resumed: shot 2 only
+    for name in LIMBS:
+        g = zarr.open_group(str(frames / name), mode="r")
+        assert g.attrs["shots"] == 3 and g.attrs["n"] >= counts[name]
+        np.testing.assert_array_equal(g["label"][:counts[name]], before[name])
+    other = CannonLoop(None, None, seed=1, body=body)
+    with pytest.raises(BiolabError, match="holds a dataset made with"):
+        run_cannon(other, 1, tmp_path / "other", progress=False, limb_frames=frames)
+    data = LimbData(frames / aimed, "right")
+    assert data.num_features == 3 * 3600 and data.n == int(zarr.open_group(str(frames / aimed)).attrs["n"])
+    start = fit(frames / aimed, tmp_path / "net", eye="right", net=dict(hidden=[8]), epochs=1, progress=False,
+                front="luminance")
+    fit(frames / aimed, tmp_path / "tuned", eye="right", epochs=1, progress=False, init_model=start)

@@ -258,3 +258,38 @@ def test_front_and_knee_travel_in_the_model_file_and_guard_resume(small, tmp_pat
             progress=False, front="red_on", label_knee=1.0)
     with pytest.raises(BiolabError, match="unknown input front"):
         fit(small, tmp_path / "other", net=TINY_NET, epochs=1, progress=False, front="blue")
+
+
+def test_a_warm_start_begins_at_its_model_and_never_ends_worse(small, tmp_path):
+    """``init_model``: the run starts from the model's weights and scaling (epoch 0 is its score on
+    this split, recomputed here from raw ONVs), keeps its architecture, front and knee, ends no
+    worse than it, and guards a resume by its digest."""
+    start = load_model(fit(small, tmp_path / "a", net=TINY_NET, epochs=2, batch=32, lr=3e-3, lr_decay=0,
+                           progress=False, front="red_on", label_knee=2.0))
+    # a second dataset of the same kind: another seed's pairs (a DAgger round's new data)
+    other = write_synthetic(tmp_path / "other", 400, features=24, chunk=50, noise_deg=0.1, seed=7)
+    data = FoveationData(other)
+    split = data.split(0)
+    x = np.concatenate([data.read_chunk(i, r)[0] for i, r in enumerate(split.val)])
+    y = np.concatenate([data.read_chunk(i, r)[1] for i, r in enumerate(split.val)])
+    squash = lambda v: 2.0 * torch.asinh(v / 2.0)
+
+    def score(model):
+        with torch.no_grad():
+            return float(((squash(model(torch.from_numpy(x))) - squash(torch.from_numpy(y))) ** 2).mean())
+
+    # lr 0: no epoch moves the weights, so the model file is the start, bit for bit
+    frozen = load_model(fit(other, tmp_path / "frozen", epochs=2, lr=0.0, progress=False, init_model=tmp_path / "a" / "model.pt"))
+    assert frozen.digest == start.digest and frozen.scaling == start.scaling
+    ckpt = load_checkpoint(tmp_path / "frozen" / "checkpoint.pt")
+    assert ckpt["best"]["epoch"] == 0 and ckpt["best"]["val_mse"] == pytest.approx(score(start), rel=1e-4)
+    assert ckpt["config"]["init_model_digest"] == start.digest and ckpt["config"]["net"]["hidden"] == [16, 8]
+    tuned = load_model(fit(other, tmp_path / "tuned", epochs=4, batch=32, lr=3e-3, lr_decay=0, progress=False,
+                           init_model=tmp_path / "a" / "model.pt"))
+    assert tuned.scaling == start.scaling and score(tuned) <= score(start) * (1 + 1e-6)
+    with pytest.raises(BiolabError, match="init_model_digest differ"):
+        fit(other, tmp_path / "tuned", epochs=5, batch=32, lr=3e-3, lr_decay=0, progress=False)
+    with pytest.raises(BiolabError, match="init_model fixes front"):
+        fit(other, tmp_path / "x", epochs=1, progress=False, front="luminance", init_model=tmp_path / "a" / "model.pt")
+    with pytest.raises(BiolabError, match="init_model fixes the network's hidden"):
+        fit(other, tmp_path / "y", epochs=1, progress=False, net=dict(hidden=[4]), init_model=tmp_path / "a" / "model.pt")

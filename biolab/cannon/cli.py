@@ -13,7 +13,8 @@ MOTOR_SOURCES = ("networks", "teachers")
 def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: int = 0, video=DEFAULT_VIDEO,
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
-               neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks", other_run: str = "refuse"):
+               neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks", other_run: str = "refuse",
+               limb_frames=None):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
@@ -28,8 +29,9 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     reflex DNNs that ship with the lab (:func:`~biolab.cannon.models.shipped_motor_models`; a
     complex given only a reflex gets the shipped voluntary DNN), ``"teachers"`` by the static
     optimisation's teachers. ``other_run``: :func:`~biolab.cannon.run.run_cannon`'s (``"move"``: an
-    ``output`` holding a run of another configuration is kept aside, not refused). Returns the
-    :class:`~biolab.cannon.run.CannonReport`.
+    ``output`` holding a run of another configuration is kept aside, not refused). ``limb_frames``:
+    a folder to record the loop's frames near each limb into as limb vision training data
+    (:mod:`biolab.data.limb_frames`). Returns the :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
     from ..eval import LimbVision
@@ -70,7 +72,8 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
                       vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
                       limbs=limb_models, reflexes=reflex_models, limb_vision=vision)
     files = (left, right, *(() if neck is None else (neck,)), *limbs, *reflexes, *limb_vision)
-    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files, other_run=other_run)
+    return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files, other_run=other_run,
+                      limb_frames=limb_frames)
 
 
 def cmd_run_cannon(args) -> None:
@@ -87,7 +90,7 @@ def cmd_run_cannon(args) -> None:
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
                             scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
                             limbs=args.limb or (), reflexes=args.reflex or (), limb_vision=args.limb_vision or (),
-                            motor=args.motor)
+                            motor=args.motor, limb_frames=args.limb_frames)
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -135,4 +138,7 @@ def add_commands(sub) -> None:
     p.add_argument("--limb-vision", metavar="MODEL", action="append",
                    help="a limb vision DNN (model.pt of `biolab train limb`, e.g. --front luminance), run with the foveation "
                         "networks; its estimate of the ball joins the tracker; once per limb and eye")
+    p.add_argument("--limb-frames", metavar="DIR", default=None,
+                   help="record the loop's vision frames near each limb into DIR/<limb>/ as limb vision training data "
+                        "(a DAgger round: `biolab train limb DIR/<limb> --init MODEL`); resumed with the run")
     p.set_defaults(func=cmd_run_cannon)

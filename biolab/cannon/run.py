@@ -163,7 +163,7 @@ def networks_online(config: dict) -> dict:
 
 
 def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), models=(),
-               other_run: str = "refuse") -> CannonReport:
+               other_run: str = "refuse", limb_frames=None, limb_frames_radius_m: float | None = None) -> CannonReport:
     """Fire shots ``0 … n-1`` (resuming a run in ``out``) and write the run's files.
 
     Parameters
@@ -186,6 +186,11 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
         ``"refuse"`` (a one-line error) or ``"move"`` (rename that folder to
         ``<out>-<its configuration's digest>``, say so, and start afresh: the main job's choice,
         whose folder an older version of the lab may have filled).
+    limb_frames:
+        A folder to record the loop's vision frames near each limb into, as limb vision training
+        data (:class:`biolab.data.limb_frames.LimbFrames`: ``limb_frames/<limb>/``, continued
+        shot by shot with the run; ``limb_frames_radius_m`` its distance, default
+        :data:`~biolab.data.limb_frames.RADIUS_M`).
     """
     from tqdm.auto import tqdm
 
@@ -198,11 +203,20 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     results = [r for r in done if r.index < n]
     video_shots = [k for k in video_shots if k >= len(results)]
     recorder = VideoRecorder(video_shots) if video_shots and out is not None else None
-    loop.recorder = recorder
+    frames = None
+    if limb_frames is not None:
+        from ..data.limb_frames import RADIUS_M, LimbFrames
+
+        frames = LimbFrames(limb_frames, loop, config, RADIUS_M if limb_frames_radius_m is None else limb_frames_radius_m)
+    recorders = [r for r in (recorder, frames) if r is not None]
+    loop.recorder = None if not recorders else (
+        recorders[0] if len(recorders) == 1 else lambda *frame: [r(*frame) for r in recorders])
     bar = tqdm(total=n, initial=len(results), unit="ball", desc="cannon", disable=not progress)
     try:
         for k in range(len(results), n):
             result = loop.shoot(k)
+            if frames is not None:     # before the shot is recorded: a resume re-fires it, and finds its frames
+                frames.end_shot(k)
             results.append(result)
             if out is not None:
                 with open(Path(out) / "shots.jsonl", "a") as f:

@@ -55,7 +55,7 @@ def cmd_train(args) -> None:
     path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
                batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule, seed=args.seed,
                patience=args.patience, device=args.device, resume=args.resume, procs=args.procs,
-               front=args.front, label_knee=args.label_knee)
+               front=args.front, label_knee=args.label_knee, init_model=args.init)
     print(f"best model: {path}")
 
 
@@ -86,6 +86,9 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
     t.add_argument("--procs", type=int, default=1, help="local data-parallel processes (DDP, gloo on CPU)")
     t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
     t.add_argument("--resume", action="store_true", help="continue the run in OUT from its last epoch")
+    t.add_argument("--init", metavar="MODEL", default=None,
+                   help="start from this model file's weights, scaling and architecture (fine-tuning, a DAgger "
+                        "round); it is epoch 0, so the result is never worse on this data's validation split")
     t.set_defaults(func=cmd_train)
 
 

@@ -49,10 +49,10 @@ from .model_file import save_model
 #: Configuration keys that must match for ``resume`` to continue a run (``epochs`` may grow).
 _RESUME_KEYS = ("dataset", "n", "eye", "net", "batch", "lr", "lr_decay", "lr_schedule", "betas", "eps", "seed",
                 "val_fraction", "min_delta", "buffer_chunks", "base_model", "front", "label_knee",
-                "coordination_options", "objective")
+                "coordination_options", "objective", "init_model_digest")
 #: What runs checkpointed before a key existed had, so that they still resume.
 _LEGACY = {"front": "raw", "label_knee": 0.0, "lr_schedule": "inverse_time", "coordination_options": None,
-           "objective": False}
+           "objective": False, "init_model_digest": None}
 
 
 
@@ -64,7 +64,7 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         pairs: int | None = None, buffer_chunks: int = DEFAULTS["buffer_chunks"],
         procs: int = 1, progress: bool = True, base_model=None, front: str = "raw",
         label_knee: float = 0.0, lr_schedule: str = "inverse_time",
-        coordination_options: dict | None = None, objective: bool = False) -> Path:
+        coordination_options: dict | None = None, objective: bool = False, init_model=None) -> Path:
     """Train a DNN on ``dataset_dir`` and return the path of the best model file.
 
     Parameters
@@ -123,6 +123,13 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
         Motor voluntary DNN, or reflex with its ``base_model``: train it on the static
         optimisation's objective, as the coordination DNN, instead of fitting its labels
         (:class:`biolab.train.MotorData`).
+    init_model
+        A model file to start from (fine-tuning, e.g. a DAgger round on data its own executions
+        produced): its weights, its input and output scaling, its architecture, front and label
+        knee are the run's (``net``, ``front`` and ``label_knee`` must be left at their defaults
+        or agree), and it is the run's epoch 0, so the model file is never worse on this
+        dataset's validation split than the model it started from. Its digest is part of the
+        configuration a resume must match.
 
     Returns
     -------
@@ -135,7 +142,8 @@ def fit(dataset_dir, out_dir, eye: str = "left", net: dict | None = None, *,
                   pairs=pairs, buffer_chunks=buffer_chunks, progress=progress,
                   base_model=None if base_model is None else str(Path(base_model).resolve()),
                   front=front, label_knee=label_knee, lr_schedule=lr_schedule,
-                  coordination_options=coordination_options, objective=bool(objective))
+                  coordination_options=coordination_options, objective=bool(objective),
+                  init_model=None if init_model is None else str(Path(init_model).resolve()))
     procs = check_range("training", "procs", procs, 1, 256, integer=True)
     # Validate in the parent so bad input is one line here, not a failure in N children.
     _check_out(Path(out_dir), _config(kwargs, _open(kwargs)), resume)
@@ -166,7 +174,41 @@ def _open(kw) -> ChunkedData:
     return data
 
 
+def _initial(kw, data: ChunkedData):
+    """The warm start's model (``init_model``), checked against the data, or None."""
+    if kw.get("init_model") is None:
+        return None
+    from .model_file import load_model
+
+    model = load_model(kw["init_model"])
+    trained = model.meta.get("config", {})
+    if model.net.config["out_features"] != data.num_outputs or "net" not in trained:
+        raise BiolabError(f"init_model {kw['init_model']}: a network of {model.net.config['out_features']} outputs "
+                          f"{'' if 'net' in trained else 'not trained by biolab.train.fit '}cannot start a run on "
+                          f"{data.title} ({data.num_outputs} outputs); give a model trained on such data")
+    if model.front.out_features(data.num_features) != model.net.config["in_features"]:
+        raise BiolabError(f"init_model {kw['init_model']} reads {model.net.config['in_features']} inputs after its "
+                          f"{model.front.name!r} front, not {data.num_features} values of {data.path}")
+    if bool(model.bounded) != bool(data.bounded):
+        raise BiolabError(f"init_model {kw['init_model']}: {'bounded' if model.bounded else 'unbounded'} outputs, "
+                          f"but {data.title} needs {'bounded' if data.bounded else 'unbounded'} ones")
+    return model
+
+
 def _config(kw, data: ChunkedData) -> dict:
+    init = _initial(kw, data)
+    if init is not None:
+        trained = init.meta["config"]
+        given = {"front": (kw["front"], "raw", trained["front"]),
+                 "label_knee": (float(kw["label_knee"]), 0.0, float(trained["label_knee"]))}
+        for name, (value, default, theirs) in given.items():
+            if value != default and value != theirs:
+                raise BiolabError(f"init_model fixes {name} at {theirs!r}; leave {name} out (got {value!r})")
+        for key, value in (kw["net"] or {}).items():
+            if key in ("hidden", "activation") and value != trained["net"][key]:
+                raise BiolabError(f"init_model fixes the network's {key} at {trained['net'][key]!r}; leave net {key} out")
+        kw = {**kw, "front": trained["front"], "label_knee": trained["label_knee"],
+              "net": {**(kw["net"] or {}), "hidden": trained["net"]["hidden"], "activation": trained["net"]["activation"]}}
     for name, lo in (("epochs", 1), ("batch", 1), ("patience", 1), ("buffer_chunks", 1)):
         check_range("training", name, kw[name], lo, None, integer=True)
     check_range("training", "lr", kw["lr"], 0.0, 10.0)
@@ -204,7 +246,9 @@ def _config(kw, data: ChunkedData) -> dict:
                 val_fraction=float(kw["val_fraction"]), buffer_chunks=int(kw["buffer_chunks"]),
                 base_model=kw["base_model"],
                 base_model_digest=None if data.base_model is None else data.base_model.digest,
-                coordination_options=data.options, objective=bool(kw["objective"]))
+                coordination_options=data.options, objective=bool(kw["objective"]),
+                init_model=kw.get("init_model"),
+                init_model_digest=None if init is None else init.digest)
 
 
 def _check_out(out: Path, cfg: dict, resume: bool) -> dict | None:
@@ -302,7 +346,7 @@ def _validate(model: ScaledNet, stream: ChunkStream, ctx, device) -> float:
 
 def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed, patience, min_delta,
            val_fraction, device, resume, pairs, buffer_chunks, progress, base_model, front,
-           label_knee, lr_schedule, coordination_options, objective) -> None:
+           label_knee, lr_schedule, coordination_options, objective, init_model) -> None:
     from tqdm.auto import tqdm
 
     kw = locals().copy()
@@ -320,11 +364,17 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
                         perturb=True)
     val = ChunkStream(data, split.val, max(cfg["batch"], 1024), shuffle=False,
                       buffer_chunks=cfg["buffer_chunks"])
-    stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(
-        data, split.train, cfg["front"], cfg["label_knee"], cfg["net"]["zero_output"]).items()}
+    init = None if ckpt else _initial(kw, data)
+    if init is not None:            # the warm start keeps the scaling its weights were trained with
+        stats = {k: getattr(init, k).tolist() for k in ("in_mean", "in_scale", "out_mean", "out_scale")}
+    else:
+        stats = ckpt["stats"] if ckpt else {k: v.tolist() for k, v in _standardization(
+            data, split.train, cfg["front"], cfg["label_knee"], cfg["net"]["zero_output"]).items()}
     dnn = VisionDNN(cfg["in_features"], data.num_outputs, hidden=cfg["net"]["hidden"], activation=cfg["net"]["activation"],
                     init=cfg["net"]["init"], seed=cfg["net"]["seed"])
-    if cfg["net"]["zero_output"]:
+    if init is not None:
+        dnn.load_state_dict(init.net.state_dict())
+    elif cfg["net"]["zero_output"]:
         torch.nn.init.zeros_(dnn.linears[-1].weight), torch.nn.init.zeros_(dnn.linears[-1].bias)
     model = ScaledNet(dnn, stats["in_mean"], stats["in_scale"], stats["out_mean"], stats["out_scale"],
                       front=cfg["front"], knee=cfg["label_knee"], bounded=data.bounded, pace=data.pace).to(dev)
@@ -359,8 +409,8 @@ def _train(*, dataset_dir, out_dir, eye, net, epochs, batch, lr, lr_decay, seed,
         (out / "config.json").write_text(json.dumps(cfg, indent=1))
     bar = tqdm(total=cfg["epochs"], initial=len(history), desc=f"train {eye}", unit="epoch",
                disable=not (progress and ctx.main), dynamic_ncols=True)
-    if cfg["net"]["zero_output"] and not history:
-        # epoch 0, the zero output's score: a later epoch is kept only if it does better
+    if (cfg["net"]["zero_output"] or cfg["init_model_digest"]) and not history:
+        # epoch 0, the zero output's or the warm start's score: a later epoch is kept only if it does better
         best = {"val_mse": _validate(model, val, ctx, dev), "epoch": 0}
         if ctx.main:
             save_model(out / "model.pt", model, {**meta, "best": best, "epochs_run": 0, "stopped": None})
