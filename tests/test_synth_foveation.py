@@ -14,6 +14,7 @@ import pytest
 from biolab.data import SynthConfig, TargetRanges, angular_error_deg, sample_targets, synthesize
 from biolab.data.store import ARRAYS, open_dataset
 from biolab.errors import BiolabError
+from conftest import run_biolab
 
 SMALL = {"rings": 12, "angles": 24}          # 288 photoreceptors: fast kernels, same code path
 
@@ -207,3 +208,26 @@ def test_cli_bad_input_is_one_line(tmp_path):
     r = subprocess.run(_cli(tmp_path / "x", 10) + ["--batch", "7"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert r.stderr.startswith("biolab: error:") and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_merge_puts_datasets_one_after_another(tmp_path, rgb):
+    """``biolab synth merge``: the rows of each source in order (a DAgger aggregate), every source
+    listed, datasets of other sizes and a used folder refused in one line."""
+    import zarr
+
+    from biolab.data import store
+
+    a = synthesize(tmp_path / "a", 20, tiny(seed=1), progress=False)
+    b = synthesize(tmp_path / "b", 13, tiny(seed=2, chunk=4), progress=False)
+    done = run_biolab("synth", "merge", str(a), str(b), "-o", str(tmp_path / "ab"))
+    assert done.returncode == 0, done.stderr
+    merged, ga, gb = (zarr.open_group(str(p), mode="r") for p in (tmp_path / "ab", a, b))
+    assert merged.attrs["n"] == 33 and merged.attrs["chunk"] == 8
+    assert [s["n"] for s in merged.attrs["sources"]] == [20, 13]
+    for name in ARRAYS:
+        np.testing.assert_array_equal(merged[name][:], np.concatenate([ga[name][:20], gb[name][:13]]))
+    c = synthesize(tmp_path / "c", 8, tiny(layout_params={"rings": 10, "angles": 24}), progress=False)
+    with pytest.raises(BiolabError, match="only datasets of the same complex and sizes merge"):
+        store.merge([a, c], tmp_path / "ac", store.FOVEATION, progress=False)
+    with pytest.raises(BiolabError, match="is not empty"):
+        store.merge([a, b], tmp_path / "ab", store.FOVEATION, progress=False)

@@ -27,6 +27,23 @@ def cmd_synth_foveation(args) -> None:
           f"chunk {group.attrs['chunk']}")
 
 
+def cmd_synth_merge(args) -> None:
+    import zarr
+
+    from ..errors import BiolabError
+    from . import limb, motor, store
+
+    layouts = {layout.format: layout for layout in (store.FOVEATION, limb.LAYOUT, motor.LAYOUT)}
+    try:
+        found = zarr.open_group(str(args.sources[0]), mode="r").attrs.get("format")
+    except Exception:
+        raise BiolabError(f"{args.sources[0]} is not a zarr dataset; give datasets of `biolab synth`") from None
+    if found not in layouts:
+        raise BiolabError(f"{args.sources[0]} has format {found!r}; merge takes {', '.join(layouts)}")
+    out = store.merge(args.sources, args.output, layouts[found])
+    print(f"{out}: {store.open_dataset(out, layout=layouts[found]).attrs['n']} rows of {len(args.sources)} datasets")
+
+
 def cmd_synth_motor(args) -> None:
     import sys
 
@@ -143,3 +160,9 @@ def add_commands(sub) -> None:
     p.add_argument("--perturb-deg", type=float, default=LIMB["perturb_deg"],
                    help=f"with --foveation: largest start-gaze error, degrees (default {LIMB['perturb_deg']:g})")
     p.set_defaults(func=cmd_synth_limb)
+
+    p = synth.add_parser("merge", help="one dataset of several of the same kind, their rows one after another "
+                                       "(a DAgger aggregate: the synthetic samples and the cannon loop's frames)")
+    p.add_argument("sources", nargs="+", metavar="DATA", help="datasets of one format (and complex)")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="a new folder for the merged dataset")
+    p.set_defaults(func=cmd_synth_merge)

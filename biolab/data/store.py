@@ -269,3 +269,46 @@ class ChunkWriter:
         self.queue.put(None)
         self.thread.join()
         self._check()
+
+
+def merge(sources, out, layout: Layout, progress: bool = True):
+    """Write the rows of several datasets of ``layout`` one after another into a new one at ``out``
+    (DAgger's aggregate: a network trained on every round's data, not the last round's alone).
+
+    The sources must agree on the array shapes (``attrs["features"]``) and, where they record it,
+    the complex; the merged dataset takes the first source's attrs, its chunk size, and lists every
+    source (``attrs["sources"]``: path, rows, and its attrs less the bulky ``bridge``). Rows are
+    copied a chunk at a time; the merged dataset is committed once, whole, so an interrupted merge
+    leaves a dataset of 0 rows, which a rerun into a new folder replaces.
+    """
+    from tqdm.auto import tqdm
+
+    groups = [open_dataset(p, layout=layout) for p in sources]
+    if len(groups) < 2:
+        raise BiolabError("merge: give at least two datasets to merge")
+    first = dict(groups[0].attrs)
+    for p, g in zip(sources[1:], groups[1:]):
+        for key in ("features", "complex"):
+            if _canon(g.attrs.get(key)) != _canon(first.get(key)):
+                raise BiolabError(f"merge: {p} has {key}={g.attrs.get(key)!r}, {sources[0]} {first.get(key)!r}; "
+                                  "only datasets of the same complex and sizes merge")
+    sizes = [int(g.attrs["n"]) for g in groups]
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise BiolabError(f"merge: {out} is not empty; give a new folder")
+    listed = [{"path": str(Path(p).resolve()), "n": n, "attrs": {k: v for k, v in dict(g.attrs).items() if k != "bridge"}}
+              for p, g, n in zip(sources, groups, sizes)]
+    attrs = {**first, "sources": listed, "source": "merged"}
+    group, _ = create_or_resume(out, sum(sizes), attrs, layout)
+    chunk, row = int(first["chunk"]), 0
+    bar = tqdm(total=sum(sizes), unit="row", desc="merge", disable=not progress)
+    for g, n in zip(groups, sizes):
+        for start in range(0, n, chunk):
+            stop = min(start + chunk, n)
+            for name in layout.arrays:
+                group[name][row:row + stop - start] = g[name][start:stop]
+            row += stop - start
+            bar.update(stop - start)
+    bar.close()
+    commit(group, row)
+    return out
