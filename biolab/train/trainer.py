@@ -199,6 +199,7 @@ def _config(kw, data: ChunkedData) -> dict:
     init = _initial(kw, data)
     if init is not None:
         trained = init.meta["config"]
+        trained = {**_LEGACY, **trained}          # a model trained before a key existed had its default
         given = {"front": (kw["front"], "raw", trained["front"]),
                  "label_knee": (float(kw["label_knee"]), 0.0, float(trained["label_knee"]))}
         for name, (value, default, theirs) in given.items():
