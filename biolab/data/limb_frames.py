@@ -69,7 +69,8 @@ class LimbFrames:
         self._pending: dict[str, list[dict]] = {name: [] for name in LIMBS}
         self._attrs = {
             "format": LAYOUT.format, "chunk": chunk, "eyes": ["left", "right"], "seeds": {"data": int(loop.seed)},
-            "spp": int(loop.spp), "foveation": {"mode": "cannon", "loop": json.loads(json.dumps(identity, default=str))},
+            "spp": int(loop.spp), "foveation": {"mode": "cannon", "loop": json.loads(json.dumps(identity, default=str)),
+                                           "radius_m": self.radius_m},
             "foveation_models": [], "layout": {"name": eye.layout, "params": dict(eye.layout_params), "seed": eye.seed},
             "bridge": json.loads(json.dumps(BRIDGE)), "body": {"nq": int(body.model.nq), "ngeom": int(body.model.ngeom)},
             "label_definition": LABEL_DEFINITION, "label_units": "m", "code_version": store.code_version(),
