@@ -69,8 +69,8 @@ class PaidOracle:
 
     def see(self, onv, defer: bool = False):
         _, seen = self.networks.see(onv, defer=defer)
-        m, d = self.body.model, self.body.data
-        flying = [b for b in self.body.cannon.balls if m.geom_contype[b.geom]]
+        d = self.body.data
+        flying = self.body.cannon.in_flight()
         truth = {} if not flying else {
             c: d.site_xpos[self.body.group(c).end_effector_site] - d.xpos[flying[0].body]
             for c in self.limb_vision.complexes}

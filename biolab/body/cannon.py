@@ -153,6 +153,10 @@ class Cannon:
         mujoco.mj_forward(m, d)
         return ball
 
+    def in_flight(self) -> list[Ball]:
+        """The balls fired and not yet parked (their contacts on), oldest of the pool first."""
+        return [b for b in self.balls if self.model.geom_contype[b.geom]]
+
     def park(self) -> None:
         """Return every ball to the pool (weightless, no contacts, at rest far away)."""
         m, d = self.model, self.data

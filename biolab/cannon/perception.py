@@ -227,8 +227,8 @@ class OracleFoveation:
         return self(onv), {}
 
     def __call__(self, onv: np.ndarray) -> np.ndarray:
-        m, d = self.body.model, self.body.data
-        flying = [b for b in self.body.cannon.balls if m.geom_contype[b.geom]]
+        d = self.body.data
+        flying = self.body.cannon.in_flight()
         if not flying:
             return np.zeros((2, 2))
         target = d.xpos[flying[0].body]

@@ -110,8 +110,8 @@ class LimbFrames:
         """One vision frame (the loop's ``recorder`` call): buffer each limb near the ball."""
         self._features = int(np.shape(onv)[-1])
         body = loop.body
-        m, d = body.model, body.data
-        flying = [b for b in body.cannon.balls if m.geom_contype[b.geom]]
+        d = body.data
+        flying = body.cannon.in_flight()
         if not flying:
             return
         ball = d.xpos[flying[0].body].copy()
