@@ -98,13 +98,10 @@ class LimbFrames:
         return group
 
     def shots_done(self) -> int:
-        """Shots whose frames every limb's dataset holds (0 before any was recorded)."""
-        done = []
-        for name in LIMBS:
-            path = self.out / name
-            if path.exists() and any(path.iterdir()):
-                done.append(int(store.open_dataset(path, layout=LAYOUT).attrs.get("shots", 0)))
-        return min(done) if done else 0
+        """Shots whose frames every limb's dataset holds (0 before any was recorded). Every
+        dataset on disk is open here: the constructor opens the existing ones, :meth:`end_shot`
+        makes the rest."""
+        return min((int(g.attrs.get("shots", 0)) for g in self._groups.values()), default=0)
 
     def __call__(self, loop, shot, t: float, onv: np.ndarray) -> None:
         """One vision frame (the loop's ``recorder`` call): buffer each limb near the ball."""
