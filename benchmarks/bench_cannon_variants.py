@@ -12,9 +12,9 @@ its stages (wall s per simulated s), its interceptions, and the ratio to the bas
 Pairs (``--pair``):
 
 ``threads``
-    as shipped, Dr.Jit's pool shrunk to one worker around the bridge's pose sync and the vision
-    networks' product (:data:`biolab.cannon.loop.SYNC_DRJIT_THREADS`,
-    :data:`~biolab.cannon.loop.VISION_DRJIT_THREADS`), the product on two torch threads,
+    as shipped, Dr.Jit's pool shrunk to one worker but for the render (the bridge's pose sync,
+    the vision networks' product; :data:`biolab.cannon.loop.LOOP_DRJIT_THREADS`), the product on
+    two torch threads,
     against the full pool throughout with the product on one thread (the previous stop's);
 ``fit``
     the tracker's own robust fit (:meth:`biolab.cannon.BallTracker._robust_fit`) against scipy's
@@ -79,15 +79,15 @@ def _variants(pair: str, loop) -> dict:
     if pair == "threads":
         import drjit as dr
 
-        shipped = (L.SYNC_DRJIT_THREADS, L.VISION_DRJIT_THREADS, STACK_THREADS)
+        shipped = (L.LOOP_DRJIT_THREADS, STACK_THREADS)
         full = dr.thread_count()            # the process's pool: by default one worker per core
 
-        def setting(sync, vision, stack):
+        def setting(pool, stack):
             def apply():
-                L.SYNC_DRJIT_THREADS, L.VISION_DRJIT_THREADS, loop.foveation.threads = sync, vision, stack
+                L.LOOP_DRJIT_THREADS, loop.foveation.threads = pool, stack
             return apply
 
-        return {"shipped": setting(*shipped), "full pool, 1 torch thread": setting(full, full, 1)}
+        return {"shipped": setting(*shipped), "full pool, 1 torch thread": setting(full, 1)}
     if pair == "rate":
         def rate(hz):
             def apply():

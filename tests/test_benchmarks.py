@@ -34,3 +34,25 @@ def test_common_main_and_alternating(tmp_path, capsys):
     out.unlink()
     assert common.main(["--json", str(out)], "Doc.", lambda a: None, lambda r: "never") == 0
     assert capsys.readouterr().out == "" and not out.exists()
+
+
+def test_cannon_commits_unpacks_a_base_and_refuses_what_it_cannot_compare(tmp_path):
+    """bench_cannon_commits.py's base: a commit unpacked with the loop it runs; a name that is no
+    commit, or a commit from before ``loop_with_20_networks``, is refused in one line."""
+    import pytest
+
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    try:
+        import bench_cannon_commits as bcc
+    finally:
+        sys.path.remove(str(ROOT / "benchmarks"))
+    if bcc._git("rev-parse", "HEAD").returncode:
+        pytest.skip("not a git checkout (an sdist or a copy): the benchmark compares commits")
+    full = bcc.unpack("HEAD", tmp_path)
+    assert len(full) == 40 and (tmp_path / "tree" / "biolab" / "cannon" / "loop.py").exists()
+    with pytest.raises(SystemExit, match="is not a commit"):
+        bcc.unpack("no-such-commit-anywhere", tmp_path / "a")
+    first = bcc._git("rev-list", "--max-parents=0", "HEAD").stdout.split()[0]
+    (tmp_path / "b").mkdir()
+    with pytest.raises(SystemExit, match="loop_with_20_networks"):
+        bcc.unpack(first, tmp_path / "b")

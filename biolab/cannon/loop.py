@@ -105,15 +105,17 @@ READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.
 #: pose sync, both retinas' render, the foveation networks, tracking and planning (with the frame
 #: log), the neck's controller and the limb's teacher.
 STAGES = ("physics", "bridge", "render", "vision_dnns", "tracking", "head", "motor")
-#: Dr.Jit worker threads (:func:`biolab.backend.drjit_threads`) for the bridge's pose sync and for
-#: the vision networks' product; the render keeps Dr.Jit's full pool. After each kernel the pool's
-#: workers spin for work, 10-20 ms here, about a whole vision frame: shrinking the pool ends their
-#: spin, so the networks' two torch threads (:data:`biolab.cannon.perception.STACK_THREADS`) get
-#: the cores (the 10 vision DNNs' stack right after a render: 5.5 against 11.7 ms on 2 cores), and
-#: Embree's rebuild of the body's 9.8k triangles ran faster on one worker than on two. Shot by
-#: shot against the full pool throughout and the stack on one thread: docs/cannon.md, "Speed".
-SYNC_DRJIT_THREADS = 1
-VISION_DRJIT_THREADS = 1
+#: Dr.Jit worker threads (:func:`biolab.backend.drjit_threads`) while a shot runs, but for the
+#: render, which gets the process's full pool: the bridge's pose sync, the vision networks'
+#: product and the physics steps run with it. After each kernel the pool's workers spin for
+#: work, 10-20 ms here, about a whole vision frame: shrinking the pool ends their spin, so the
+#: networks' torch threads (:data:`biolab.cannon.perception.STACK_THREADS`) get the cores (the 10
+#: vision DNNs' stack right after a render: 5.5 against 11.7 ms on 2 cores), and Embree's rebuild
+#: of the body's 9.8k triangles ran faster on one worker than on two. Shot by shot against the
+#: full pool throughout and the stack on one thread: docs/cannon.md, "Speed". The pool is resized
+#: twice a frame, around the render (four times before, around the sync and the product: 1-3% of
+#: the loop's time on a busy host).
+LOOP_DRJIT_THREADS = 1
 #: Aim-point change (m) that re-plans the limb's path.
 REPLAN_M = 0.02
 #: The limb's path ends this long before the ball's predicted arrival. Zero: a path timed to
@@ -496,6 +498,8 @@ class CannonLoop:
 
     def shoot(self, shot: Shot | int) -> ShotResult:
         """Fire one shot and run the loop until it is intercepted or missed (module docstring)."""
+        import drjit as dr
+
         shot = self.draw(shot) if isinstance(shot, (int, np.integer)) else shot
         body, m, d = self.body, self.body.model, self.body.data
         self.ready()
@@ -513,8 +517,9 @@ class CannonLoop:
         # BLAS on one thread: the loop's matrices are small (100-200 rows), and OpenBLAS's
         # workers, spinning after each call, took the cores from Dr.Jit's render and torch:
         # every stage ran faster, the loop 0.51x -> 0.73x real time (benchmarks/bench_cannon.py);
-        # Dr.Jit's workers spin too (SYNC_DRJIT_THREADS)
-        with threadpool_limits(1, user_api="blas"):
+        # Dr.Jit's workers spin too (LOOP_DRJIT_THREADS)
+        f.render_threads = dr.thread_count()
+        with threadpool_limits(1, user_api="blas"), drjit_threads(LOOP_DRJIT_THREADS):
             try:
                 while d.time - f.t_launch < horizon:
                     if f.steps % self.every == 0:
@@ -540,17 +545,16 @@ class CannonLoop:
         # world one physics step (2 ms) before the frame's time, except right after the launch
         mujoco.mj_kinematics(body.model, d)
         eyes = body.eyes(**self.eye_params)
-        with drjit_threads(SYNC_DRJIT_THREADS):
-            self.scene.sync()
+        self.scene.sync()
         tac = clock()
-        onv = self.scene.renderer(eyes, self.spp).render_array(seed=int(f.rng.integers(2**31)))
+        with drjit_threads(f.render_threads):
+            onv = self.scene.renderer(eyes, self.spp).render_array(seed=int(f.rng.integers(2**31)))
         toc = clock()
         lagged = self.limb_vision_lag and self.foveation.limb_vision is not None
         earlier = f.limb_pending
         if earlier is not None:             # the frame before's limb vision, run beside its physics steps
             earlier = (earlier[0].result(), *earlier[1:])
-        with drjit_threads(VISION_DRJIT_THREADS):
-            delta, seen = self.foveation.see(onv, defer=True) if lagged else self.foveation.see(onv)
+        delta, seen = self.foveation.see(onv, defer=True) if lagged else self.foveation.see(onv)
         f.stages["vision_dnns"] += clock() - toc
         f.stages["bridge"] += tac - tic
         f.stages["render"] += toc - tac
@@ -766,6 +770,7 @@ class _Flight:
     limb_pending: tuple | None = None   # (DeferredLimbs, time, end effectors, ball) of the frame before
     head: object = None
     head_gaze: np.ndarray | None = None
+    render_threads: int = 1             # Dr.Jit's full pool, the render's (LOOP_DRJIT_THREADS)
     steps: int = 0
     touched: str = ""
     touch_time: float = np.nan
@@ -779,7 +784,9 @@ class _Flight:
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
     """Angle between two vectors, degrees (atan2: exact near 0)."""
-    return float(np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b)))
+    from ..control.teacher import cross3
+
+    return float(np.degrees(np.arctan2(np.linalg.norm(cross3(a, b)), a @ b)))
 
 
 def eye_params(model) -> dict:

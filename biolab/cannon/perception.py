@@ -24,6 +24,7 @@ rotation that would foveate the ball from each eye's current gaze. Three things 
 
 from __future__ import annotations
 
+import math
 import os
 
 import numpy as np
@@ -55,7 +56,7 @@ FIT_CURVATURE_FLOOR = 0.2
 #: flat valley).
 FIT_GTOL = 1e-10
 #: torch threads of :class:`Foveation`'s product: two, the loop shrinking Dr.Jit's pool to one
-#: worker around it (:data:`biolab.cannon.loop.VISION_DRJIT_THREADS`); beside Dr.Jit's full pool,
+#: worker around it (:data:`biolab.cannon.loop.LOOP_DRJIT_THREADS`); beside Dr.Jit's full pool,
 #: its workers spinning after the render, a second torch thread waited for a core (41 against 8 ms
 #: a frame on 2 cores, an earlier stop).
 STACK_THREADS = min(2, os.cpu_count() or 1)
@@ -92,6 +93,7 @@ class Foveation:
         self.limb_vision = limb_vision
         self.stack = QuantizedVisionStack([left, right], [0, 1]) if self.int8 else VisionStack([left, right])
         self.limb_stack = None
+        self._executor = None
         if limb_vision is not None:
             _check_shared(left, limb_vision.models)
             # the int8 stack's inputs are the eyes its networks read (some limbs may have one eye's only)
@@ -127,6 +129,15 @@ class Foveation:
             return np.stack(_run(self.stack, x)), self._limbs(x)
         finally:
             torch.set_num_threads(threads)
+
+    def _worker(self):
+        """The thread that runs the deferred limb vision networks (:class:`DeferredLimbs`), made on
+        first use."""
+        if self._executor is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._executor = ThreadPoolExecutor(1, thread_name_prefix="limb-vision")
+        return self._executor
 
     def _limbs(self, x) -> dict:
         if self.limb_stack is None:
@@ -170,37 +181,40 @@ class DeferredLimbs:
     cannon loop: the foveation networks, the tracking and ten MuJoCo steps, which leave the
     other core free; torch and MuJoCo release Python's lock while they compute). The result does
     not depend on when it is asked for.
+
+    The worker is one thread per :class:`Foveation`, kept between frames: starting a thread for
+    each frame cost the cannon loop's main thread about 4% of its time on a busy 2-core host,
+    waiting for the new thread to be scheduled.
     """
 
     def __init__(self, foveation: Foveation, x, threads: int):
-        import threading
-
-        self._out, self._error, self._threads = {}, None, threads
-
-        def work():
-            try:
-                self._out = foveation._limbs(x)
-            except BaseException as exc:     # raised again in the caller's thread by result()
-                self._error = exc
-
-        self._thread = threading.Thread(target=work, name="limb-vision", daemon=True)
-        self._thread.start()
+        self._threads = threads
+        self._future = foveation._worker().submit(_limbs_on_one_thread, foveation, x)
 
     def result(self) -> dict:
         """``{limb: (3,)}``, as :meth:`Foveation.see` returns it undeferred (:meth:`close` first)."""
         self.close()
-        if self._error is not None:
-            raise self._error
-        return self._out
+        return self._future.result()
 
     def close(self) -> None:
         """Wait for the worker and restore torch's thread count, which ``see`` set to one."""
+        import concurrent.futures
         import torch
 
-        self._thread.join()
+        concurrent.futures.wait([self._future])
         if self._threads is not None:
             torch.set_num_threads(self._threads)
             self._threads = None
+
+
+def _limbs_on_one_thread(foveation: Foveation, x) -> dict:
+    import torch
+
+    # torch's (OpenMP's) thread count belongs to each thread: the worker's is set here, once
+    # for all its frames, as the caller's is for its own product
+    if torch.get_num_threads() != 1:
+        torch.set_num_threads(1)
+    return foveation._limbs(x)
 
 
 class OracleFoveation:
@@ -373,6 +387,12 @@ def triangulate(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray
     return 0.5 * (a + c), gap
 
 
+def _norm(v: np.ndarray) -> float:
+    """A vector's length as ``np.linalg.norm`` computes it (the root of its dot product with
+    itself, the same bits) without its argument handling: the fit takes a few per step."""
+    return math.sqrt(v.dot(v))
+
+
 def cauchy_cost(f: np.ndarray) -> float:
     """The tracker's robust cost of residuals ``f``: ½ Σ s² log(1 + (fᵢ/s)²), s the sine of
     :data:`ANGLE_SCALE_DEG` (scipy's ``loss="cauchy"`` with that ``f_scale``)."""
@@ -380,6 +400,8 @@ def cauchy_cost(f: np.ndarray) -> float:
     return float(0.5 * s2 * np.log1p(f * f / s2).sum())
 
 
+#: Component orders of a cross product: (u × w)ᵢ = u[YZX]ᵢ w[ZXY]ᵢ − u[ZXY]ᵢ w[YZX]ᵢ.
+_YZX, _ZXY = np.array([1, 2, 0]), np.array([2, 0, 1])
 #: The cross-product matrices [u]×, u × v = [u]× v, as np.tensordot(u, _LEVI_CIVITA, axes=(1, 2)).
 _LEVI_CIVITA = -np.array([[[0, 0, 0], [0, 0, 1], [0, -1, 0]],
                           [[0, 0, -1], [0, 0, 0], [1, 0, 0]],
@@ -425,6 +447,7 @@ class BallTracker:
         self._fit = None
         self._start = None
         self._cov = None
+        self._constants = None
 
     def add(self, time: float, origins: np.ndarray, directions: np.ndarray,
             distances=None, points=None, scales=None) -> tuple[np.ndarray, float] | None:
@@ -491,28 +514,49 @@ class BallTracker:
         each weighed as the class docstring says. The fit evaluates it a few times per frame, so
         it is written for small arrays: one (2n, 3) layout, products spelt out (numpy's
         ``cross`` and ``stack`` cost more in their axis handling than in their arithmetic)."""
-        p = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2      # (n, 3)
+        fall, lc, u_yzx, u_zxy, rows, sized, k, cue_fall, cue_jac = self._frame_constants(dt, u, has_d, cues)
+        p = x[:3] + x[3:] * dt[:, None] + fall                                         # (n, 3)
         w = (p[:, None, :] - o).reshape(-1, 3)
-        u = u.reshape(-1, 3)
         r = np.sqrt((w * w).sum(axis=1))[:, None]
-        c = (u[:, [1, 2, 0]] * w[:, [2, 0, 1]] - u[:, [2, 0, 1]] * w[:, [1, 2, 0]]) / r
+        c = (u_yzx * w.take(_ZXY, axis=1) - u_zxy * w.take(_YZX, axis=1)) / r
         # d(u × w / |w|) / dw = [u]× / |w| − c wᵀ / |w|²; dw/dp0 = I, dw/dv0 = dt I
-        dw = np.tensordot(u, _LEVI_CIVITA, axes=(1, 2)) / r[:, :, None] - c[:, :, None] * (w / (r * r))[:, None, :]
-        rows = np.repeat(dt, 2)
+        wr2 = w / (r * r)
+        dw = lc / r[:, :, None] - c[:, :, None] * wr2[:, None, :]
         res, jac = [c.ravel()], [np.concatenate([dw, dw * rows[:, None, None]], axis=-1).reshape(-1, 6)]
-        if has_d.any():
-            k = np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE
-            sized = has_d.ravel()
+        if sized is not None:
             res.append((np.log(r[sized, 0]) - log_d) * k)
-            ds = (w / (r * r))[sized] * k                                                # d log|w| / dw
+            ds = wr2[sized] * k                                                          # d log|w| / dw
             jac.append(np.concatenate([ds, ds * rows[sized, None]], axis=1))
         if cues is not None:
             cue_dt, points, weight = cues
-            p = x[:3] + x[3:] * cue_dt[:, None] + 0.5 * self.gravity * cue_dt[:, None] ** 2
+            p = x[:3] + x[3:] * cue_dt[:, None] + cue_fall
             res.append(((p - points) * weight[:, None]).ravel())
-            eye = weight[:, None, None] * np.eye(3)                                      # (k, 3, 3)
-            jac.append(np.concatenate([eye, eye * cue_dt[:, None, None]], axis=-1).reshape(-1, 6))
+            jac.append(cue_jac)
         return np.concatenate(res), np.concatenate(jac)
+
+    def _frame_constants(self, dt: np.ndarray, u: np.ndarray, has_d: np.ndarray, cues) -> tuple:
+        """What :meth:`_model` needs that depends on the frames alone, not on the parabola: made
+        once per fit, whose few evaluations get the same arrays (they are the key, by identity):
+        gravity's fall at each frame and cue, the cross-product matrices of the lines of sight and
+        their components in the orders the cross product takes them,
+        each residual row's time, the sized rows and their weight, and the cues' Jacobian."""
+        key = (dt, u, has_d, cues)
+        if self._constants is not None and all(a is b for a, b in zip(self._constants[0], key)):
+            return self._constants[1]
+        fall = 0.5 * self.gravity * dt[:, None] ** 2
+        u = u.reshape(-1, 3)
+        lc = np.tensordot(u, _LEVI_CIVITA, axes=(1, 2))
+        sized = has_d.ravel() if has_d.any() else None
+        k = np.sin(np.radians(ANGLE_SCALE_DEG)) / SIZE_SCALE
+        cue_fall = cue_jac = None
+        if cues is not None:
+            cue_dt, _, weight = cues
+            cue_fall = 0.5 * self.gravity * cue_dt[:, None] ** 2
+            eye = weight[:, None, None] * np.eye(3)                                      # (k, 3, 3)
+            cue_jac = np.concatenate([eye, eye * cue_dt[:, None, None]], axis=-1).reshape(-1, 6)
+        values = fall, lc, u.take(_YZX, axis=1), u.take(_ZXY, axis=1), np.repeat(dt, 2), sized, k, cue_fall, cue_jac
+        self._constants = key, values
+        return values
 
     def _robust_fit(self, x: np.ndarray, args: tuple) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The parabola minimising the Cauchy cost ½ Σ s² log(1 + zᵢ), zᵢ = (fᵢ/s)² and s the sine
@@ -557,7 +601,7 @@ class BallTracker:
                     step = np.linalg.solve(hessian + damping * np.diag(np.diag(hessian)), -gradient)
                 except np.linalg.LinAlgError:
                     step = np.full_like(x, np.nan)
-                step *= min(1.0, max(np.linalg.norm(x), 1.0) / max(np.linalg.norm(step), eps))
+                step *= min(1.0, max(_norm(x), 1.0) / max(_norm(step), eps))
                 c_new = np.inf
                 if np.all(((x[:3] + step[:3] - origins) * sights).sum(axis=1) > 0):
                     f_new, J_new = self._model(x + step, *args)
@@ -571,7 +615,7 @@ class BallTracker:
                     break
             if step is None:
                 break
-            done = c - c_new <= FIT_TOL * c or np.linalg.norm(step) <= FIT_TOL * (FIT_TOL + np.linalg.norm(x))
+            done = c - c_new <= FIT_TOL * c or _norm(step) <= FIT_TOL * (FIT_TOL + _norm(x))
             x, f, J, c = x + step, f_new, J_new, c_new
             if done:
                 break

@@ -224,6 +224,13 @@ class MinimumJerk:
         return p, v, a
 
 
+def cross3(a, b) -> np.ndarray:
+    """``np.cross`` of two 3-vectors, the same products and differences, without its axis
+    handling: called a few times a vision frame in the cannon loop, where ``np.cross`` cost 50 µs
+    a call on a busy host."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def look_rotation(direction, forward_local=(1.0, 0.0, 0.0), up_local=(0.0, 0.0, 1.0),
                   up_world=(0.0, 0.0, 1.0)) -> np.ndarray:
     """The world rotation of a frame whose local ``forward_local`` axis points along
@@ -233,12 +240,13 @@ def look_rotation(direction, forward_local=(1.0, 0.0, 0.0), up_local=(0.0, 0.0, 
     def frame(f, u, what):
         f = np.asarray(f, dtype=float)
         u = np.asarray(u, dtype=float)
-        if not (np.isfinite(f).all() and np.isfinite(u).all()) or np.linalg.norm(np.cross(f, u)) < 1e-9:
-            raise BiolabError(f"{what}: forward and up must be finite, non-zero and not parallel")
+        if f.shape != (3,) or u.shape != (3,) or not (np.isfinite(f).all() and np.isfinite(u).all()) \
+                or np.linalg.norm(cross3(f, u)) < 1e-9:
+            raise BiolabError(f"{what}: forward and up must be finite, non-zero and not parallel 3-vectors")
         f = f / np.linalg.norm(f)
-        side = np.cross(u, f)
+        side = cross3(u, f)
         side /= np.linalg.norm(side)
-        return np.stack([f, np.cross(f, side), side], axis=1)
+        return np.stack([f, cross3(f, side), side], axis=1)
 
     return frame(direction, up_world, "look_rotation target") @ frame(forward_local, up_local, "look_rotation axes").T
 
