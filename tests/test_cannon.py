@@ -514,9 +514,13 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     kept = [p for p in tmp_path.iterdir() if p.name.startswith("run-")]
     assert len(kept) == 1 and {p.name: p.read_bytes() for p in kept[0].iterdir()} == before
     assert len(moved.results) == 1 and not json.loads((out / "config.json").read_text())["familiar_size"]
-    with pytest.raises(BiolabError, match="exists already"):       # the same old run again: nowhere to keep it
-        (out / "config.json").write_text((kept[0] / "config.json").read_text())
-        run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="move")
+    # the same old configuration again: kept beside the first, numbered, both whole
+    (out / "config.json").write_text((kept[0] / "config.json").read_text())
+    again = {p.name: p.read_bytes() for p in out.iterdir()}
+    run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="move")
+    second = tmp_path / f"{kept[0].name}-2"
+    assert {p.name: p.read_bytes() for p in second.iterdir()} == again
+    assert {p.name: p.read_bytes() for p in kept[0].iterdir()} == before
     with pytest.raises(BiolabError, match="other_run"):
         run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="delete")
 
@@ -666,11 +670,12 @@ def _clearance_oracle(loop, monkeypatch) -> list:
 
 
 def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_path, body, monkeypatch):
-    """``limbs=``: the chosen limb's activations are its voluntary DNN's (clipped to [0, 1]), its
-    teacher is never asked, the configuration names the networks, and a model that is not one
+    """``limbs=``: the chosen limb's activations are its voluntary DNN's (clipped to [0, 1]) for
+    the plan ``motor_lead_s`` ahead, its teacher is never asked, the configuration names the
+    networks and the lead, and a model that is not one
     limb's voluntary DNN, or a second one for a limb, is refused when the loop is built."""
     from biolab.cannon import CannonLoop
-    from biolab.control import NetworkPolicy
+    from biolab.control import MinimumJerk, NetworkPolicy
     from biolab.data.motor import MotorSynthConfig, synthesize_motor
     from biolab.train import fit, load_model
 
@@ -678,14 +683,23 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
                             progress=False, body=body)
     arm = load_model(fit(data, tmp_path / "vol", eye="voluntary", objective=True, epochs=1, net={"hidden": [8]},
                          val_fraction=0.5, progress=False))
-    loop = CannonLoop(None, None, seed=0, body=body, limbs=[arm])
-    assert loop.config["limbs"] == {"right_arm": "voluntary DNN"} and "limbs" not in CannonLoop(None, None, body=body).config
-    calls = []
-    activations = NetworkPolicy.activations
+    loop = CannonLoop(None, None, seed=0, body=body, limbs=[arm], motor_lead_s=0.05)
+    assert loop.config["limbs"] == {"right_arm": "voluntary DNN"} and loop.config["motor_lead_s"] == 0.05
+    assert not {"limbs", "motor_lead_s"} & set(CannonLoop(None, None, body=body).config)
+    calls, ats, leads = [], [], []
+    activations, at = NetworkPolicy.activations, MinimumJerk.at
 
     def recording(self, features, data, reference, held=None):
+        # the limb's path asked twice a solve: now (the path error), then motor_lead_s ahead (the network)
+        (now, _), (ahead, led) = ats[-2:]
+        assert reference is led
+        leads.append(ahead - now)
         calls.append(activations(self, features, data, reference, held))
         return calls[-1]
+
+    def at_recorded(self, t):
+        ats.append((t, at(self, t)))
+        return ats[-1][1]
 
     import biolab.control.muscles as muscles
 
@@ -698,6 +712,7 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
         return reach(model, data, actuators, target)
 
     monkeypatch.setattr(NetworkPolicy, "activations", recording)
+    monkeypatch.setattr(MinimumJerk, "at", at_recorded)
     monkeypatch.setattr(muscles, "ctrl_for_activation", reaching)
     monkeypatch.setattr(loop.teachers["right_arm"], "command", lambda *a, **k: pytest.fail("the teacher was asked"))
     oracle = _clearance_oracle(loop, monkeypatch)
@@ -705,6 +720,7 @@ def test_limb_voluntary_dnns_take_their_limbs_teachers_place_in_the_loop(tmp_pat
     # the stand-in network misses: its limb's gap to the ball, against MuJoCo's own contacts
     assert not result.intercepted and result.clearance == pytest.approx(min(oracle), abs=1e-6)
     assert result.limb == "right_arm" and len(calls) > 10 and all(c.shape == (len(arm_muscles),) for c in calls)
+    np.testing.assert_allclose(leads, 0.05, atol=1e-12)
     # solved every motor_steps steps, held in between: the arm's last target is the last output, clipped
     np.testing.assert_array_equal(targets[-1], np.clip(calls[-1], 0.0, 1.0))
     assert len(targets) > loop.motor_steps * (len(calls) - 1)

@@ -14,7 +14,7 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
                passive: bool = False, vision_hz: float | None = None, spp: int | None = None,
                int8: bool = True, scale: str = "default", progress: bool = True, familiar_size: bool = True,
                neck=None, limbs=(), reflexes=(), limb_vision=(), motor: str = "networks", other_run: str = "refuse",
-               limb_frames=None):
+               limb_frames=None, motor_lead: float | None = None):
     """Load (or make and cache) the foveation models, build the loop and run ``balls`` shots into ``output``.
 
     ``left`` and ``right`` are model files; both None: :func:`biolab.cannon.models.default_models`
@@ -31,7 +31,8 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     optimisation's teachers. ``other_run``: :func:`~biolab.cannon.run.run_cannon`'s (``"move"``: an
     ``output`` holding a run of another configuration is kept aside, not refused). ``limb_frames``:
     a folder to record the loop's frames near each limb into as limb vision training data
-    (:mod:`biolab.data.limb_frames`). Returns the :class:`~biolab.cannon.run.CannonReport`.
+    (:mod:`biolab.data.limb_frames`). ``motor_lead``: the loop's ``motor_lead_s`` (None: its
+    default). Returns the :class:`~biolab.cannon.run.CannonReport`.
     """
     from ..errors import BiolabError
     from ..eval import LimbVision
@@ -70,7 +71,8 @@ def cannon_run(output, balls: int = DEFAULT_BALLS, left=None, right=None, seed: 
     check_models(*models)
     loop = CannonLoop(*models, seed=seed, passive=passive, int8=int8, familiar_size=familiar_size,
                       vision_hz=vision_hz or DEFAULTS["vision_hz"], spp=spp or DEFAULTS["spp"], neck=neck_model,
-                      limbs=limb_models, reflexes=reflex_models, limb_vision=vision)
+                      limbs=limb_models, reflexes=reflex_models, limb_vision=vision,
+                      motor_lead_s=DEFAULTS["motor_lead_s"] if motor_lead is None else motor_lead)
     files = (left, right, *(() if neck is None else (neck,)), *limbs, *reflexes, *limb_vision)
     return run_cannon(loop, balls, output, progress=progress, video_shots=video, models=files, other_run=other_run,
                       limb_frames=limb_frames)
@@ -90,7 +92,7 @@ def cmd_run_cannon(args) -> None:
                             passive=args.passive, vision_hz=args.vision_hz, spp=args.spp, int8=not args.float32,
                             scale=args.scale, familiar_size=not args.no_size_cue, neck=args.neck,
                             limbs=args.limb or (), reflexes=args.reflex or (), limb_vision=args.limb_vision or (),
-                            motor=args.motor, limb_frames=args.limb_frames)
+                            motor=args.motor, limb_frames=args.limb_frames, motor_lead=args.motor_lead)
     except KeyboardInterrupt:
         print(f"biolab: finished shots are kept in {args.output}; run the same command to resume", file=sys.stderr)
         raise
@@ -120,6 +122,9 @@ def add_commands(sub) -> None:
                    help="vision frames per second, rounded to whole 2 ms physics steps (40: every 12 steps, "
                         f"41.7 Hz; default {DEFAULTS['vision_hz']:g})")
     p.add_argument("--spp", type=int, help=f"samples per photoreceptor (default {DEFAULTS['spp']})")
+    p.add_argument("--motor-lead", type=float, metavar="S",
+                   help="how far ahead along its plan (s) a limb's voluntary DNN is asked to be "
+                        f"(default {DEFAULTS['motor_lead_s']:g}; the teachers follow the plan now)")
     p.add_argument("--float32", action="store_true", help="float32 networks instead of the int8 fast path")
     p.add_argument("--no-size-cue", action="store_true",
                    help="no familiar-size cue: vergence is the tracker's only depth cue (the ablation)")

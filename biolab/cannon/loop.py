@@ -46,8 +46,8 @@ below the balls). The cannon fires shot ``k``
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), or its voluntary
-DNN's where one is given (``limbs``: the plan and the limb's state in, no dynamics computed;
-once the plan has ended, plus its reflex DNN's adjustment where one is given, ``reflexes``),
+DNN's where one is given (``limbs``: the plan, ``motor_lead_s`` ahead, and the limb's state in, no
+dynamics computed; once the plan has ended, plus its reflex DNN's adjustment where one is given, ``reflexes``),
 every ``motor_steps`` physics steps; in between, the solved *activations* are held (the controls that
 keep them are recomputed each step from the activation dynamics: holding the controls instead
 would drive the activations past the solution). The neck's and the limb's static optimisations
@@ -97,7 +97,7 @@ from .shots import FLIGHT_TIME_S, Shot, draw_shot
 #: but the eyes lost more balls (the main job 190 / 200 over two seeds, against 196 / 200; docs/cannon.md,
 #: "A later stop: where the rest goes, and vision at 41.7 Hz").
 DEFAULTS = dict(vision_hz=50.0, spp=1, int8=True, flight_time_s=FLIGHT_TIME_S, after_s=0.5, motor_steps=5,
-                head_every=5, familiar_size=True, limb_vision_lag=True)
+                head_every=5, familiar_size=True, limb_vision_lag=True, motor_lead_s=0.05)
 #: The arms' ready posture (joint angles, degrees); the legs stay seated.
 READY_DEG = {"shoulder_elv_l": 35.0, "elv_angle_l": 60.0, "elbow_flexion_l": 95.0,
              "shoulder_elv_r": 35.0, "elv_angle_r": 60.0, "elbow_flexion_r": 95.0}
@@ -320,6 +320,11 @@ class CannonLoop:
         estimates joining the tracker one vision frame later, at their own frame's time (the
         module docstring, step 2; default True: 1.10x as fast with all 20 networks, shot by shot,
         ``benchmarks/bench_cannon_variants.py --pair lag``); False: within their own frame.
+    motor_lead_s:
+        How far ahead along its planned path (s) a limb's voluntary DNN is asked to be: the
+        plan's position, velocity and acceleration ``motor_lead_s`` after now (the teachers get
+        the plan now). The networks learnt reaches of 1 s and lag the cannon's shorter plans;
+        docs/cannon.md, "Asking the limbs' networks to be ahead of their plan".
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
     """
@@ -329,7 +334,8 @@ class CannonLoop:
                  flight_time_s=DEFAULTS["flight_time_s"], after_s: float = DEFAULTS["after_s"],
                  motor_steps: int = DEFAULTS["motor_steps"], head_every: int = DEFAULTS["head_every"],
                  familiar_size: bool = DEFAULTS["familiar_size"], passive: bool = False, neck=None, limbs=(),
-                 reflexes=(), limb_vision=None, limb_vision_lag: bool = DEFAULTS["limb_vision_lag"], body=None):
+                 reflexes=(), limb_vision=None, limb_vision_lag: bool = DEFAULTS["limb_vision_lag"],
+                 motor_lead_s: float = DEFAULTS["motor_lead_s"], body=None):
         from ..body import build_body
         from ..bridge import BodyScene
         from ..control import MotorFeatures, NetworkPolicy, Teacher
@@ -344,6 +350,7 @@ class CannonLoop:
         self.flight_time_s = tuple(float(v) for v in flight_time_s)
         self.after_s = check_range("cannon", "after_s", after_s, 0, 10)
         self.motor_steps = check_range("cannon", "motor_steps", motor_steps, 1, 50, integer=True)
+        self.motor_lead_s = check_range("cannon", "motor_lead_s", motor_lead_s, 0, 0.5)
         self.head_every = check_range("cannon", "head_every", head_every, 0, 50, integer=True)
         self.passive = bool(passive)
         if neck is not None:
@@ -445,7 +452,8 @@ class CannonLoop:
                 "familiar_size": self.size is not None,
                 # only when set: runs of the teacher's neck made before the option still resume
                 **({} if self.neck_model is None else {"neck": f"{self.neck_kind} DNN"}),
-                **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)}} if self.limb_models else {}),
+                **({"limbs": {name: "voluntary DNN" for name in sorted(self.limb_models)},
+                    "motor_lead_s": self.motor_lead_s} if self.limb_models else {}),
                 **({"reflexes": self.reflexes} if self.reflexes else {}),
                 **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys),
                     "limb_vision_lag": self.limb_vision_lag}
@@ -675,7 +683,7 @@ class CannonLoop:
                         and elapsed >= f.path.duration - 1e-9:
                     f.held = network.features.lengths(d)      # the plan has ended: the reflex's reference
                 f.desired = (self.teachers[f.limb].command(d, *reference).solution.activation if network is None
-                             else network.desired(d, reference, f.held))
+                             else network.desired(d, f.path.at(elapsed + self.motor_lead_s), f.held))
                 if elapsed <= f.path.duration:
                     site = self.body.group(f.limb).end_effector_site
                     f.path_error = float(np.linalg.norm(d.site_xpos[site] - reference[0]))

@@ -184,8 +184,9 @@ def run_cannon(loop, n: int, out=None, progress: bool = True, video_shots=(), mo
     other_run:
         What to do when ``out`` holds a run of another configuration or other models:
         ``"refuse"`` (a one-line error) or ``"move"`` (rename that folder to
-        ``<out>-<its configuration's digest>``, say so, and start afresh: the main job's choice,
-        whose folder an older version of the lab may have filled).
+        ``<out>-<its configuration's digest>``, numbered ``-2``, ``-3``, … when that name is taken,
+        say so, and start afresh: the main job's choice, whose folder an older version of the lab
+        may have filled).
     limb_frames:
         A folder to record the loop's vision frames near each limb into, as limb vision training
         data (:class:`biolab.data.limb_frames.LimbFrames`: ``limb_frames/<limb>/``, continued
@@ -259,10 +260,10 @@ def _resume(out, config: dict, other_run: str = "refuse") -> list[ShotResult]:
             if other_run == "refuse":
                 raise BiolabError(f"{out} holds a cannon run with another configuration or other models; "
                                   "give another -o folder or delete it")
-            aside = out.with_name(f"{out.name}-{hashlib.sha256(text.encode()).hexdigest()[:8]}")
-            if aside.exists():
-                raise BiolabError(f"{out} holds a cannon run with another configuration, and {aside}, where it "
-                                  "would be kept, exists already; move or delete one of them")
+            name = f"{out.name}-{hashlib.sha256(text.encode()).hexdigest()[:8]}"
+            aside, k = out.with_name(name), 2
+            while aside.exists():       # a run of that configuration kept before (versions gone back and forth)
+                aside, k = out.with_name(f"{name}-{k}"), k + 1
             out.rename(aside)
             tqdm.write(f"cannon: {out} held a run with another configuration or other models; kept it as {aside}")
     out.mkdir(parents=True, exist_ok=True)
