@@ -536,10 +536,10 @@ class BallTracker:
 
     def _frame_constants(self, dt: np.ndarray, u: np.ndarray, has_d: np.ndarray, cues) -> tuple:
         """What :meth:`_model` needs that depends on the frames alone, not on the parabola: made
-        once per fit, whose few evaluations get the same arrays (they are the key, by identity):
-        gravity's fall at each frame and cue, the cross-product matrices of the lines of sight and
-        their components in the orders the cross product takes them,
-        each residual row's time, the sized rows and their weight, and the cues' Jacobian."""
+        once per fit, whose few evaluations get the same arrays (they are the key, by identity;
+        the fit never changes them in place): gravity's fall at each frame and cue, the lines of
+        sight's cross-product matrices and their components in the orders a cross product takes
+        them, each residual row's time, the sized rows and their weight, the cues' Jacobian."""
         key = (dt, u, has_d, cues)
         if self._constants is not None and all(a is b for a, b in zip(self._constants[0], key)):
             return self._constants[1]
