@@ -806,7 +806,7 @@ def test_limb_vision_dnns_run_beside_the_foveation_stack_and_join_the_tracker(bo
     them; the tracker takes a limb's estimate (end effector minus it, scaled by the networks'
     validation error) only while the ball it predicts is near that end effector, one frame
     later at its own frame's time and end effector; perfect eyes and another retina are refused,
-    other hidden widths run."""
+    other hidden widths run; the deferred networks run in one worker thread kept between frames."""
     from biolab.cannon.perception import BallTracker, DeferredLimbs
     from types import SimpleNamespace
 
@@ -879,6 +879,25 @@ def test_limb_vision_dnns_run_beside_the_foveation_stack_and_join_the_tracker(bo
         assert sorted(cues) == ["left_leg", "right_arm"] and all(v.shape == (3,) for v in cues.values())
         _, later = fov.see(seen[0][0], defer=True)
         assert all(np.array_equal(later.result()[c], cues[c]) for c in cues)
+    # deferred: one worker thread for every frame, its torch on one thread, the caller's count
+    # restored by result(); a failure in the worker is raised in the caller
+    import threading
+
+    import torch
+
+    fov, where = Foveation(left, right, limb_vision=narrow), []
+    limbs = fov._limbs
+    # the thread objects themselves (kept alive here: identities of threads come and gone are reused)
+    monkeypatch.setattr(fov, "_limbs", lambda x: where.append((threading.current_thread(), torch.get_num_threads())) or limbs(x))
+    before = torch.get_num_threads()
+    for _ in range(3):
+        fov.see(seen[0][0], defer=True)[1].result()
+        assert torch.get_num_threads() == before
+    assert len({w for w, _ in where}) == 1 and where[0][0] is not threading.current_thread() and all(n == 1 for _, n in where)
+    monkeypatch.setattr(fov, "_limbs", lambda x: 1 / 0)
+    with pytest.raises(ZeroDivisionError):
+        fov.see(seen[0][0], defer=True)[1].result()
+    assert torch.get_num_threads() == before
 
 
 def test_lagged_limb_vision_cues_reach_the_tracker_a_frame_later_at_their_own_time(body, tiny_models, monkeypatch):
