@@ -323,7 +323,7 @@ class CannonLoop:
     motor_lead_s:
         How far ahead along its planned path (s) a limb's voluntary DNN is asked to be: the
         plan's position, velocity and acceleration ``motor_lead_s`` after now (the teachers get
-        the plan now). The networks learnt reaches of 1 s and lag the cannon's shorter plans;
+        the plan now). The networks learnt reaches along 0.6 s paths and lag the cannon's shorter plans;
         docs/cannon.md, "Asking the limbs' networks to be ahead of their plan".
     body:
         A :class:`biolab.body.Body` to use (default: ``build_body()``).
