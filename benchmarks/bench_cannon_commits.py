@@ -61,12 +61,27 @@ print(json.dumps({{"realtime": sim / sum(r.wall_time for r in results),
 
 
 def _git(*args, text=True):
-    return subprocess.run(["git", "-C", str(common.ROOT), *args], capture_output=True, check=False, text=text)
+    try:
+        return subprocess.run(["git", "-C", str(common.ROOT), *args], capture_output=True, check=False, text=text)
+    except FileNotFoundError:
+        raise SystemExit("bench_cannon_commits: git is not installed; it compares commits of a git checkout") from None
+
+
+def is_checkout() -> bool:
+    """Whether the repository root is a git checkout (an sdist or a copied tree has no commits)."""
+    return _git("rev-parse", "--is-inside-work-tree").returncode == 0
+
+
+def _require_checkout() -> None:
+    if not is_checkout():
+        raise SystemExit(f"bench_cannon_commits: {common.ROOT} is not a git checkout (an sdist or a copy): "
+                         "there are no commits to compare; run it in a clone of the repository")
 
 
 def unpack(rev: str, into: Path) -> str:
     """Unpack commit ``rev`` of this repository into ``into / "tree"`` (``into`` exists); returns
     its full hash."""
+    _require_checkout()
     found = _git("rev-parse", "--verify", "--quiet", f"{rev}^{{commit}}")
     if found.returncode:
         raise SystemExit(f"bench_cannon_commits: {rev!r} is not a commit of {common.ROOT}; give a hash, tag or branch")
@@ -98,6 +113,7 @@ def side(tree: Path, shots: int) -> dict:
 
 def run(base: str, rounds: int, shots: int, head: str | None = None) -> dict:
     """Both sides' rounds: ``base`` against ``head`` (a commit; None: this checkout, as it is)."""
+    _require_checkout()
     with tempfile.TemporaryDirectory(prefix="bench_cannon_commits_") as tmp:
         sides = {"head": head, "base": base}
         trees, commits = {}, {}

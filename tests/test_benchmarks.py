@@ -38,7 +38,8 @@ def test_common_main_and_alternating(tmp_path, capsys):
 
 def test_cannon_commits_unpacks_a_base_and_refuses_what_it_cannot_compare(tmp_path):
     """bench_cannon_commits.py's base: a commit unpacked with the loop it runs; a name that is no
-    commit, or a commit from before ``loop_with_20_networks``, is refused in one line."""
+    commit, or a commit from before ``loop_with_20_networks``, is refused in one line; outside a
+    git checkout (an sdist or a copy: no commits to compare) so is everything."""
     import pytest
 
     sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -46,8 +47,10 @@ def test_cannon_commits_unpacks_a_base_and_refuses_what_it_cannot_compare(tmp_pa
         import bench_cannon_commits as bcc
     finally:
         sys.path.remove(str(ROOT / "benchmarks"))
-    if bcc._git("rev-parse", "HEAD").returncode:
-        pytest.skip("not a git checkout (an sdist or a copy): the benchmark compares commits")
+    if not bcc.is_checkout():
+        with pytest.raises(SystemExit, match="not a git checkout"):
+            bcc.unpack("HEAD", tmp_path)
+        return
     full = bcc.unpack("HEAD", tmp_path)
     assert len(full) == 40 and (tmp_path / "tree" / "biolab" / "cannon" / "loop.py").exists()
     with pytest.raises(SystemExit, match="is not a commit"):
