@@ -12,10 +12,14 @@ In one process, interleaved call by call at the same batch B (views) and spp:
   B/2 pairs — target sampling, eye poses, the same render, float16 conversion, the zarr write
   (Blosc-lz4, in a writer thread overlapping the next render) and the commits of ``attrs["n"]``.
 
-Blocks of 3 sensor calls and 3 chunks alternate; ``ratio = sensor seconds per call / synthesis
-seconds per chunk`` (medians over blocks; both render B views per call),
-the bar is ≥ 0.8. Disk per pair is the dataset folder's size over its pairs after the timed
-chunks (chunks of ``--chunk`` pairs, default 256, as the CLI writes them); 1M pairs (the paper's
+Blocks of ``--block`` (default 12) sensor calls and as many chunks alternate; ``ratio = sensor
+seconds per call / synthesis seconds per chunk`` (medians over blocks; both render B views per
+call), the bar is ≥ 0.8. Each synthesis block is one resumed ``synthesize`` call, which pays once
+what a long run pays once: opening and checking the dataset (about 14 ms), starting its writer
+thread, and its last chunk's write and commit, which no render overlaps. Blocks of 3 chunks (the
+benchmark before) charged that to 3 chunks, about 7% of the synthesis's time, a cost a 1M-pair
+run, one call, spreads over thousands; 12 keep it near 2% (``--block 3`` measures the old way).
+Disk per pair is the dataset folder's size over its pairs after the timed chunks (chunks of ``--chunk`` pairs, default 256, as the CLI writes them); 1M pairs (the paper's
 size) extrapolate time from the synthesis rate and disk from bytes per pair, against the free
 space of the folder's disk.
 
@@ -35,14 +39,15 @@ import common
 
 BAR = 0.8
 PAPER_PAIRS = 1_000_000
-ROUND = 3          # calls per timed block: the synthesis overlaps a chunk's write with the next render
+BLOCK = 12         # calls per timed block, and chunks per synthesize call (module docstring)
 
 
 def _size(path: Path) -> int:
     return sum(f.stat().st_size for f in path.rglob("*") if f.is_file())
 
 
-def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int = 8, chunk: int = 256) -> dict:
+def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int = 8, chunk: int = 256,
+            block: int = BLOCK) -> dict:
     from bench_onv_throughput import _eye_sets
 
     from biolab.backend import use_variant
@@ -70,16 +75,16 @@ def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int 
         t_sensor, t_synth, t_same = [], [], []
         for i in range(repeats):
             t0 = time.perf_counter()
-            for j in range(ROUND):
-                sensor_same.render(eyes=same[j % 2], seed=i * ROUND + j + 1)
-            t_same.append((time.perf_counter() - t0) / ROUND)
+            for j in range(block):
+                sensor_same.render(eyes=same[j % 2], seed=i * block + j + 1)
+            t_same.append((time.perf_counter() - t0) / block)
             t0 = time.perf_counter()
-            for j in range(ROUND):
-                sensor.render(eyes=sets[j % 2], seed=i * ROUND + j + 1)
-            t_sensor.append((time.perf_counter() - t0) / ROUND)
-            t0 = time.perf_counter()                                 # ROUND more chunks: a resume
-            synthesize(tmp / "timed", (1 + (i + 1) * ROUND) * cfg.chunk, cfg, progress=False, renderer=pairs)
-            t_synth.append((time.perf_counter() - t0) / ROUND)
+            for j in range(block):
+                sensor.render(eyes=sets[j % 2], seed=i * block + j + 1)
+            t_sensor.append((time.perf_counter() - t0) / block)
+            t0 = time.perf_counter()                                 # block more chunks: a resume
+            synthesize(tmp / "timed", (1 + (i + 1) * block) * cfg.chunk, cfg, progress=False, renderer=pairs)
+            t_synth.append((time.perf_counter() - t0) / block)
         # disk with the CLI's chunk size
         dcfg = SynthConfig(seed=0, spp=spp, batch=batch, chunk=chunk)
         synthesize(tmp / "disk", disk_chunks * chunk, dcfg, progress=False, renderer=pairs)
@@ -91,7 +96,7 @@ def measure(batch: int = 256, spp: int = 4, repeats: int = 12, disk_chunks: int 
     s_same = statistics.median(t_same)
     pairs_per_s = cfg.chunk / s_synth
     raw = 2 * pairs.features * 2 + 4 * (4 + 3 + 1 + 4 + 2)
-    return {"B": batch, "spp": spp, "repeats": repeats, "features": pairs.features,
+    return {"B": batch, "spp": spp, "repeats": repeats, "block": block, "features": pairs.features,
             "sensor_onvs_per_s": batch / s_sensor, "synthesis_onvs_per_s": batch / s_synth,
             "synthesis_pairs_per_s": pairs_per_s, "ratio": s_sensor / s_synth, "bar": BAR,
             "pass": s_sensor / s_synth >= BAR,
@@ -128,12 +133,14 @@ def heading(res: dict) -> str:
 def _options(ap) -> None:
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--spp", type=int, default=4)
+    ap.add_argument("--block", type=int, default=None, help=f"calls per timed block (default {BLOCK}; 2 with --quick)")
 
 
 def main(argv=None) -> int:
     return common.main(
-        argv, __doc__, lambda a: measure(a.batch, a.spp, repeats=3 if a.quick else 12,
-                                         disk_chunks=2 if a.quick else 8, chunk=a.batch // 2 if a.quick else 256),
+        argv, __doc__, lambda a: measure(a.batch, a.spp, repeats=3 if a.quick else 8,
+                                         disk_chunks=2 if a.quick else 8, chunk=a.batch // 2 if a.quick else 256,
+                                         block=a.block or (2 if a.quick else BLOCK)),
         table, quick_help="a few calls only (smoke run)", options=_options)
 
 

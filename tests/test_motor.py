@@ -557,6 +557,24 @@ def test_an_unknown_complex_is_refused_with_the_choices(capsys, tmp_path):
     assert "left_arm, right_arm, left_leg, right_leg, neck" in capsys.readouterr().err
 
 
+def test_the_command_line_sets_the_plans_duration_and_the_trials_length(dataset, tmp_path, capsys):
+    """``--duration`` and ``--settle`` reach the dataset: the CLI with CFG's settings makes CFG's first
+    trial to the bit, its hold starting where the 0.1 s plan ends; an impossible pair is refused in one line."""
+    out = tmp_path / "short"
+    args = ["synth", "motor", "--complex", "left_arm", "--n", "1", "-o", str(out), "--seed", str(CFG.seed),
+            "--chunk", "1", "--noise", str(CFG.noise), "--push-share", str(CFG.push_share)]
+    assert main(args + ["--duration", "0.1", "--settle", "0.16"]) == 0
+    g = zarr.open_group(str(out), mode="r")
+    assert (g.attrs["duration_s"], g.attrs["settle_s"], g.attrs["features"]["hold_step"]) == (0.1, 0.16, 50)
+    got, want = _arrays(out), _arrays(dataset)
+    for k in LAYOUT.arrays:
+        np.testing.assert_array_equal(got[k][0], want[k][0], err_msg=k)
+    capsys.readouterr()
+    assert main(args[:7] + [str(tmp_path / "bad"), "--duration", "0.3", "--settle", "0.2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "settle" in err and "0.2" in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "bad").exists()
+
 def test_neck_data_are_head_turns_a_session_per_chunk(body, neck_dataset, tmp_path):
     """Neck trials: head turns to gaze directions in the neck's range, one session per chunk (its
     first turn from the upright head, each next from where the last ended), the orientation

@@ -50,8 +50,8 @@ def cmd_synth_motor(args) -> None:
     from .motor import LAYOUT, MotorSynthConfig, synthesize_motor
     from .store import open_dataset
 
-    cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, noise=args.noise,
-                           push_share=args.push_share, omega=args.omega,
+    cfg = MotorSynthConfig(complex=args.complex, seed=args.seed, chunk=args.chunk, duration=args.duration,
+                           settle=args.settle, noise=args.noise, push_share=args.push_share, omega=args.omega,
                            problem_omega=args.problem_omega, executor=args.executor)
     try:
         synthesize_motor(args.output, args.n, cfg, ray_address=args.ray, workers=args.workers)
@@ -116,6 +116,8 @@ def add_commands(sub) -> None:
     _ray_arguments(p)
     p.set_defaults(func=cmd_synth_foveation)
 
+    from ..control.evaluate import REACH_DURATION_S, SETTLE_S
+    from ..control.head import TURN_S
     from .motor import COMPLEXES, DEFAULT_CHUNK as MOTOR_CHUNK, DEFAULTS as MOTOR, NOISE as MOTOR_NOISE
 
     p = synth.add_parser("motor", help="teacher reaches of one limb or head turns: DNN inputs and the teacher's "
@@ -126,6 +128,11 @@ def add_commands(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="the zarr dataset folder")
     p.add_argument("--seed", type=int, default=0, help="data seed (default 0): same seed, same dataset")
     p.add_argument("--chunk", type=int, default=MOTOR_CHUNK, help=f"trials per chunk (default {MOTOR_CHUNK})")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help=f"seconds of each trial's minimum-jerk plan (default {REACH_DURATION_S:g} a reach, "
+                        f"{TURN_S:g} a head turn; the cannon's reaches last 0.3-0.6)")
+    p.add_argument("--settle", type=float, default=None, metavar="S",
+                   help=f"seconds of the whole trial, plan and hold (default {SETTLE_S:g}; at least --duration)")
     p.add_argument("--noise", type=float, default=None,
                    help="largest spread of the noise added to executed activations (default "
                         + ", ".join(f"{v:g} {k}" for k, v in MOTOR_NOISE.items()) + ")")
