@@ -120,6 +120,49 @@ def test_tracker_fits_the_flight_to_the_lines_of_sight():
     assert np.median(lost) < 0.05 and max(lost) < 0.2, lost
 
 
+def test_a_warm_start_that_misses_the_sight_lines_is_fitted_again_from_the_triangulations(monkeypatch):
+    """A first fit of four frames can go wrong (seed 0's shot 41 of the main job on one host: a
+    ball rising at 32 m/s, 4.5 m off), and the Cauchy loss is flat so far from every frame: each
+    fit warm-started from it stayed wrong while the eyes followed the ball within 1°, and no limb
+    was sent. A warm-started fit that misses most sight lines by more than the loss's scale is
+    made again from the triangulations and the lower cost kept: here the fit a fresh tracker
+    makes of the same frames, to the bit. Without the restart the same start ends kilometres
+    off. A warm start that explains the frames is fitted once."""
+    from biolab.cannon import BallTracker
+    from biolab.cannon import perception
+
+    g = np.array([0, 0, -9.81])
+    p0, v0 = np.array([0.0, 2.5, 1.3]), np.array([0.1, -3.0, 1.5])
+    flight = lambda t: p0 + v0 * t + 0.5 * g * t * t  # noqa: E731
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
+
+    def tracked(wrong: bool):
+        tracker, rng = BallTracker(g), np.random.default_rng(0)
+        for t in np.arange(0, 0.3, 0.02):
+            tracker.add(t, *_sight(flight(t), eyes, 0.3, rng))
+        if wrong:             # the previous frame's fit, as the loop's went wrong
+            t0 = tracker.sight_times[-1]
+            tracker._start = (t0 - 0.02, flight(t0) + np.array([0.0, 4.5, 0.5]), np.array([0.5, 32.0, -1.0]))
+        return tracker
+
+    fresh = tracked(False).fit()
+    restarted = tracked(True).fit()
+    for a, b in zip(fresh, restarted):
+        np.testing.assert_array_equal(a, b)
+    assert np.linalg.norm(tracked(False).predict([0.5])[0] - flight(0.5)) < 0.5
+    monkeypatch.setattr(perception, "RESTART_SHARE", 1.0)      # never restart: the old tracker
+    stuck = tracked(True)
+    assert np.linalg.norm(stuck.predict([0.5])[0] - flight(0.5)) > 100
+    monkeypatch.undo()
+    calls, fit = [], BallTracker._robust_fit
+    monkeypatch.setattr(BallTracker, "_robust_fit", lambda self, x, args: calls.append(1) or fit(self, x, args))
+    tracker = tracked(False)
+    tracker.fit()
+    tracker.add(0.3, *_sight(flight(0.3), eyes, 0.3, np.random.default_rng(1)))
+    tracker.fit()
+    assert len(calls) == 2                                     # one fit a frame: no restart
+
+
 def test_tracker_uses_the_familiar_size_distances():
     """Far away the lines of sight fix the flight's depth poorly; each eye's distance to within
     3% (the familiar-size cue's per-frame error) predicts the arrival 0.4 s ahead about 5x better

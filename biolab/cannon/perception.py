@@ -55,6 +55,11 @@ FIT_CURVATURE_FLOOR = 0.2
 #: start already at the minimum; scipy's gtol, 1e-8, stopped a fit of a few frames 1 mm along its
 #: flat valley).
 FIT_GTOL = 1e-10
+#: A warm-started fit that leaves more than this share of the eyes' sight lines beyond
+#: :data:`ANGLE_SCALE_DEG` is fitted again from the triangulated start, the lower cost kept: the
+#: Cauchy loss is flat for a parabola far from every frame, so a wrong first fit (four frames:
+#: once a ball rising at 32 m/s, 4.5 m off) stays wrong while the eyes follow the ball within 1°.
+RESTART_SHARE = 0.5
 #: torch threads of :class:`Foveation`'s product: two, the loop shrinking Dr.Jit's pool to one
 #: worker around it (:data:`biolab.cannon.loop.LOOP_DRJIT_THREADS`); beside Dr.Jit's full pool,
 #: its workers spinning after the render, a second torch thread waited for a core (41 against 8 ms
@@ -424,7 +429,9 @@ class BallTracker:
     :data:`SIZE_SCALE` weighing like one of :data:`ANGLE_SCALE_DEG`: on recorded shots this
     halved the error of the predicted arrival 0.3-0.7 s ahead (docs/cannon.md). The
     weighted linear fit of the triangulated points (weights 1/distance⁴) starts it; each later
-    fit starts from the previous one.
+    fit starts from the previous one, and is made again from the triangulated start when it
+    misses most sight lines by more than the loss's scale (:data:`RESTART_SHARE`), the lower
+    cost kept.
 
     Parameters
     ----------
@@ -643,12 +650,26 @@ class BallTracker:
             cues = None if not self.cue_times else (
                 np.array(self.cue_times) - t0, np.array(self.cue_points),
                 np.sin(np.radians(ANGLE_SCALE_DEG)) / np.array(self.cue_scales))
-            x, self._cov = self._robust_fit(x0, (dt, np.array(self.origins), np.array(self.directions),
-                                                 np.log(distances[has_d]), has_d, cues))
+            args = (dt, np.array(self.origins), np.array(self.directions), np.log(distances[has_d]), has_d, cues)
+            x, self._cov = self._robust_fit(x0, args)
+            if self._start is not None and (x is None or self._unexplained(x, args) > RESTART_SHARE):
+                again, cov = self._robust_fit(self._triangulated_fit(t0), args)
+                if again is not None and (x is None or cauchy_cost(self._model(again, *args)[0])
+                                          < cauchy_cost(self._model(x, *args)[0])):
+                    x, self._cov = again, cov
             if x is None:
                 x, self._cov = x0, np.full((6, 6), np.inf)
             self._fit = self._start = (t0, x[:3], x[3:])
         return self._fit
+
+    def _unexplained(self, x: np.ndarray, args: tuple) -> float:
+        """The share of the eyes' sight lines (frames × 2) that the parabola ``x`` misses by more
+        than :data:`ANGLE_SCALE_DEG`, from the fit's arguments ``args``."""
+        dt, origins, directions = args[:3]
+        w = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2
+        w = w[:, None, :] - origins                                                      # (n, 2, 3)
+        sine = np.linalg.norm(np.cross(directions, w), axis=-1) / np.linalg.norm(w, axis=-1)
+        return float(np.mean(sine > np.sin(np.radians(ANGLE_SCALE_DEG))))
 
     def spread(self, time: float) -> float:
         """The fit's standard error (m) of the predicted position at ``time``: how far to trust it."""
