@@ -575,6 +575,28 @@ def test_the_command_line_sets_the_plans_duration_and_the_trials_length(dataset,
     assert "settle" in err and "0.2" in err and len(err.splitlines()) == 1, err
     assert not (tmp_path / "bad").exists()
 
+def test_reaches_of_two_durations_merge_the_hold_from_the_later_plans_end(body, dataset, tmp_path):
+    """Datasets of reaches of different plan durations merge into one (a network for both kinds
+    of reach): rows one after another, the hold, which the reflex trains on, from the longer
+    plan's end; datasets of other trial lengths do not merge."""
+    from biolab.data import store
+    from biolab.train.motor import MotorData
+
+    short = synthesize_motor(tmp_path / "short", 2, MotorSynthConfig(**{**CFG.to_dict(), "duration": 0.06}),
+                             progress=False, body=body)
+    assert zarr.open_group(str(short), mode="r").attrs["features"]["hold_step"] == 30
+    out = store.merge([short, dataset], tmp_path / "both", LAYOUT, progress=False)
+    g = zarr.open_group(str(out), mode="r")
+    assert g.attrs["n"] == 5 and g.attrs["features"]["hold_step"] == 50
+    assert [s["attrs"]["duration_s"] for s in g.attrs["sources"]] == [0.06, 0.1]
+    np.testing.assert_array_equal(g["desired"][:], np.concatenate([_arrays(short)["desired"], _arrays(dataset)["desired"]]))
+    assert MotorData(out, "reflex").first_step == 50 and MotorData(out, "voluntary").first_step == 0
+    longer = synthesize_motor(tmp_path / "longer", 2, MotorSynthConfig(**{**CFG.to_dict(), "settle": 0.2}),
+                              progress=False, body=body)
+    with pytest.raises(BiolabError, match="only datasets of the same complex and sizes merge"):
+        store.merge([dataset, longer], tmp_path / "no", LAYOUT, progress=False)
+
+
 def test_neck_data_are_head_turns_a_session_per_chunk(body, neck_dataset, tmp_path):
     """Neck trials: head turns to gaze directions in the neck's range, one session per chunk (its
     first turn from the upright head, each next from where the last ended), the orientation

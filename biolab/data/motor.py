@@ -122,6 +122,7 @@ LAYOUT = store.Layout(
     identity=("format", "complex", "features", "chunk", "seeds", "duration_s", "settle_s", "timestep",
               "teacher_tone", "teacher_effort_weight", "teacher_omega", "problem_omega", "noise", "push_share", "push_n", "body"),
     make="biolab synth motor --complex left_arm --n N -o",
+    merge_latest=("hold_step",),
     # Before the task-law settings every teacher ran, and posed its problem, at 10/s (TASK_OMEGA, HEAD_OMEGA).
     legacy={"teacher_omega": 10.0, "problem_omega": 10.0},
 )

@@ -69,6 +69,10 @@ class Layout:
     legacy:
         identity attrs that datasets made before they existed lack, and the value those had, so
         that such datasets still resume and extend.
+    merge_latest:
+        ``attrs["features"]`` keys in which datasets may differ and still :func:`merge`, the
+        merged dataset taking the largest (the motor data's ``hold_step``: the hold of every
+        trial has begun by the latest plan's end).
     """
 
     format: str
@@ -77,6 +81,7 @@ class Layout:
     compressed: str | None = None
     make: str = "biolab synth"
     legacy: dict = field(default_factory=dict)
+    merge_latest: tuple[str, ...] = ()
 
     @property
     def first(self) -> str:
@@ -275,9 +280,11 @@ def merge(sources, out, layout: Layout, progress: bool = True):
     """Write the rows of several datasets of ``layout`` one after another into a new one at ``out``
     (DAgger's aggregate: a network trained on every round's data, not the last round's alone).
 
-    The sources must agree on the array shapes (``attrs["features"]``) and, where they record it,
-    the complex; the merged dataset takes the first source's attrs, its chunk size, and lists every
-    source (``attrs["sources"]``: path, rows, and its attrs less the bulky ``bridge``). Rows are
+    The sources must agree on the array shapes (``attrs["features"]``, less the layout's
+    ``merge_latest`` keys, whose largest value the merged dataset takes) and, where they record
+    it, the complex; the merged dataset takes the first source's other attrs, its chunk size, and
+    lists every source (``attrs["sources"]``: path, rows, and its attrs less the bulky
+    ``bridge``). Rows are
     copied a chunk at a time; the merged dataset is committed once, whole, so an interrupted merge
     leaves a dataset of 0 rows, which a rerun into a new folder replaces.
     """
@@ -287,11 +294,20 @@ def merge(sources, out, layout: Layout, progress: bool = True):
     if len(groups) < 2:
         raise BiolabError("merge: give at least two datasets to merge")
     first = dict(groups[0].attrs)
+
+    def shapes(attrs) -> dict:
+        f = attrs.get("features")
+        return {"complex": attrs.get("complex"),
+                "features": {k: v for k, v in f.items() if k not in layout.merge_latest} if isinstance(f, dict) else f}
+
     for p, g in zip(sources[1:], groups[1:]):
-        for key in ("features", "complex"):
-            if _canon(g.attrs.get(key)) != _canon(first.get(key)):
+        for key, value in shapes(g.attrs).items():
+            if _canon(value) != _canon(shapes(first)[key]):
                 raise BiolabError(f"merge: {p} has {key}={g.attrs.get(key)!r}, {sources[0]} {first.get(key)!r}; "
                                   "only datasets of the same complex and sizes merge")
+    if layout.merge_latest:
+        first["features"] = {**first["features"], **{k: max(g.attrs["features"][k] for g in groups)
+                                                     for k in layout.merge_latest}}
     sizes = [int(g.attrs["n"]) for g in groups]
     out = Path(out)
     if out.exists() and any(out.iterdir()):
