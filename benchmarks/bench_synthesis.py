@@ -19,9 +19,10 @@ what a long run pays once: opening and checking the dataset (about 14 ms), start
 thread, and its last chunk's write and commit, which no render overlaps. Blocks of 3 chunks (the
 benchmark before) charged that to 3 chunks, about 7% of the synthesis's time, a cost a 1M-pair
 run, one call, spreads over thousands; 12 keep it near 2% (``--block 3`` measures the old way).
-Disk per pair is the dataset folder's size over its pairs after the timed chunks (chunks of ``--chunk`` pairs, default 256, as the CLI writes them); 1M pairs (the paper's
-size) extrapolate time from the synthesis rate and disk from bytes per pair, against the free
-space of the folder's disk.
+Disk per pair is the dataset folder's size over its pairs after the timed chunks (chunks of
+``--chunk`` pairs, default 256, as the CLI writes them); 1M pairs (the paper's size) extrapolate
+time from the synthesis rate and disk from bytes per pair, against the free space of the
+folder's disk.
 
 Run: ``.venv/bin/python benchmarks/bench_synthesis.py [--quick] [--json PATH]``.
 """

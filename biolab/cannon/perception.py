@@ -665,11 +665,12 @@ class BallTracker:
     def _unexplained(self, x: np.ndarray, args: tuple) -> float:
         """The share of the eyes' sight lines (frames × 2) that the parabola ``x`` misses by more
         than :data:`ANGLE_SCALE_DEG`, from the fit's arguments ``args``."""
-        dt, origins, directions = args[:3]
-        w = x[:3] + x[3:] * dt[:, None] + 0.5 * self.gravity * dt[:, None] ** 2
-        w = w[:, None, :] - origins                                                      # (n, 2, 3)
-        sine = np.linalg.norm(np.cross(directions, w), axis=-1) / np.linalg.norm(w, axis=-1)
-        return float(np.mean(sine > np.sin(np.radians(ANGLE_SCALE_DEG))))
+        dt, origins, directions, _, has_d, cues = args
+        fall, _, u_yzx, u_zxy = self._frame_constants(dt, directions, has_d, cues)[:4]   # the fit's own
+        w = ((x[:3] + x[3:] * dt[:, None] + fall)[:, None, :] - origins).reshape(-1, 3)
+        c = u_yzx * w.take(_ZXY, axis=1) - u_zxy * w.take(_YZX, axis=1)                 # u × w
+        s2 = np.sin(np.radians(ANGLE_SCALE_DEG)) ** 2
+        return float(np.mean((c * c).sum(axis=1) > s2 * (w * w).sum(axis=1)))
 
     def spread(self, time: float) -> float:
         """The fit's standard error (m) of the predicted position at ``time``: how far to trust it."""
