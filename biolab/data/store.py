@@ -284,9 +284,8 @@ def merge(sources, out, layout: Layout, progress: bool = True):
     ``merge_latest`` keys, whose largest value the merged dataset takes) and, where they record
     it, the complex; the merged dataset takes the first source's other attrs, its chunk size, and
     lists every source (``attrs["sources"]``: path, rows, and its attrs less the bulky
-    ``bridge``). Rows are
-    copied a chunk at a time; the merged dataset is committed once, whole, so an interrupted merge
-    leaves a dataset of 0 rows, which a rerun into a new folder replaces.
+    ``bridge``). Rows are copied a chunk at a time; the merged dataset is committed once, whole,
+    so an interrupted merge leaves a dataset of 0 rows, which a rerun into a new folder replaces.
     """
     from tqdm.auto import tqdm
 
@@ -300,9 +299,10 @@ def merge(sources, out, layout: Layout, progress: bool = True):
         return {"complex": attrs.get("complex"),
                 "features": {k: v for k, v in f.items() if k not in layout.merge_latest} if isinstance(f, dict) else f}
 
+    wanted = shapes(first)
     for p, g in zip(sources[1:], groups[1:]):
         for key, value in shapes(g.attrs).items():
-            if _canon(value) != _canon(shapes(first)[key]):
+            if _canon(value) != _canon(wanted[key]):
                 raise BiolabError(f"merge: {p} has {key}={g.attrs.get(key)!r}, {sources[0]} {first.get(key)!r}; "
                                   "only datasets of the same complex and sizes merge")
     if layout.merge_latest:
