@@ -189,6 +189,28 @@ def test_tracker_uses_the_familiar_size_distances():
         BallTracker(g).add(0.0, eyes, eyes, [1.0, -1.0])
 
 
+def test_a_triangulation_far_nearer_than_the_familiar_size_distance_is_dropped():
+    """At the cannon's distance a degree of network error can cross the lines of sight a few tens
+    of cm from the face (seed 5's shot 67 of the main job: 0.19 m where the size cue said 2.4 m).
+    Taken for the ball, such a point set the depth at which a lost eye was yoked onto the other's
+    line of sight, and the eye turned 16° inwards. A triangulation nearer than SIZE_AGREEMENT of
+    an eye's familiar-size distance is no hit; the frame's lines of sight and distances stay."""
+    from biolab.cannon import BallTracker
+    from biolab.cannon.perception import SIZE_AGREEMENT
+
+    g = np.array([0, 0, -9.81])
+    eyes = np.array([[0.0315, 0.0, 1.2], [-0.0315, 0.0, 1.2]])
+    ball = np.array([0.1, 2.4, 1.3])
+    near = eyes.mean(axis=0) + 0.19 * (ball - eyes.mean(axis=0)) / np.linalg.norm(ball - eyes.mean(axis=0))
+    crossed, seen = _sight(near, eyes, 0.0, None), _sight(ball, eyes, 0.0, None)
+    tracker = BallTracker(g)
+    assert tracker.add(0.0, *crossed, [2.4, np.nan]) is None
+    assert tracker.times == [] and len(tracker.sight_times) == 1 and tracker.distances[0][0] == 2.4
+    assert tracker.add(0.02, *crossed) is not None                 # no cue: nothing to disagree with
+    assert tracker.add(0.04, *seen, [2.4 * SIZE_AGREEMENT * 1.05, np.nan]) is not None   # the cue 2.4x off
+    assert len(tracker.times) == 2
+
+
 def test_tracker_jacobian_is_the_residuals_derivative():
     """The fit's closed-form Jacobian against central differences of its residuals."""
     from biolab.cannon import BallTracker

@@ -35,6 +35,14 @@ from ..errors import BiolabError
 MAX_SKEW_M = 0.08
 #: Nearest and farthest triangulated distances (m) kept.
 DEPTH_RANGE_M = (0.1, 6.0)
+#: A triangulation nearer than this share of the frame's familiar-size distance is taken for
+#: crossed lines of sight, not the ball, and dropped (:meth:`BallTracker.add`). At the cannon's
+#: 2.5 m a degree of network error moves the crossing by metres, often to a few tens of cm from
+#: the face, and the start's 1/distance⁴ weights made such points outweigh the rest: on 40
+#: recorded shots (seeds 1 and 5) 153 of the 1,618 triangulations with a cue were more than half
+#: their distance off, 85 of them nearer than 0.4 of the cue; of the others none was, 99% lay at
+#: 0.52-1.47 times the cue, whose own error is 0.92-1.13 (5th-95th percentile).
+SIZE_AGREEMENT = 0.4
 #: Triangulated frames the tracker needs before it predicts.
 MIN_ESTIMATES = 4
 #: Scale of the tracker's robust loss (deg): angular errors well beyond it count little.
@@ -463,7 +471,9 @@ class BallTracker:
         optionally ``points`` (k, 3), estimates of where the ball is now (m, world; the limb
         vision DNNs' :meth:`add_points`), each with its expected error per axis ``scales`` (k,) m.
 
-        Returns the frame's :func:`triangulate` result (None when the eyes disagree).
+        Returns the frame's :func:`triangulate` result (None when the eyes disagree, or when it
+        lies nearer than :data:`SIZE_AGREEMENT` of an eye's familiar-size distance: crossed lines
+        of sight; the frame's sight lines and distances are kept either way).
         """
         origins, directions = np.asarray(origins, float), np.asarray(directions, float)
         distances = np.full(2, np.nan) if distances is None else np.asarray(distances, float)
@@ -476,6 +486,11 @@ class BallTracker:
         self.directions.append(directions)
         self.distances.append(distances)
         hit = triangulate(origins, directions)
+        if hit is not None:
+            sized = np.isfinite(distances)
+            if sized.any() and np.any(np.linalg.norm(hit[0] - origins[sized], axis=1)
+                                      < SIZE_AGREEMENT * distances[sized]):
+                hit = None
         if hit is not None:
             distance = max(float(np.linalg.norm(hit[0] - origins.mean(axis=0))), 0.2)
             self.times.append(float(time))
