@@ -22,7 +22,7 @@ import pytest
 import torch
 
 from biolab import BiolabError
-from biolab.train import ChunkStream, FoveationData, fit, load_model, read_log, save_model
+from biolab.train import DEFAULTS, ChunkStream, FoveationData, fit, load_model, read_log, save_model
 from biolab.train.checkpoint import load_checkpoint
 from biolab.train.synthetic import write_synthetic
 from conftest import assert_one_line_error, run_biolab
@@ -232,6 +232,13 @@ def test_cli_train_and_errors(small, tmp_path):
                       "--net", "hidden=8-4", "--batch", "64", cwd=tmp_path, env=ONE_THREAD)
     assert proc.returncode == 0, proc.stderr
     assert "best model:" in proc.stdout and len(read_log(tmp_path / "out" / "log.csv")) == 2
+    lab = load_model(tmp_path / "out" / "model.pt").meta["config"]
+    assert (lab["label_knee"], lab["lr"], lab["lr_decay"], lab["epochs"]) == (2.0, 3e-4, 1e-4, 2)   # --epochs wins
+    proc = run_biolab("train", "foveation", str(small), "-o", str(tmp_path / "paper"), "--recipe", "paper",
+                      "--epochs", "1", "--lr", "5e-3", "--net", "hidden=8-4", "--batch", "64", cwd=tmp_path, env=ONE_THREAD)
+    assert proc.returncode == 0, proc.stderr
+    paper = load_model(tmp_path / "paper" / "model.pt").meta["config"]
+    assert (paper["label_knee"], paper["lr"], paper["lr_decay"]) == (0.0, 5e-3, DEFAULTS["lr_decay"])
     assert_one_line_error(run_biolab("train", "foveation", str(small), "-o", str(tmp_path / "out"),
                                      "--epochs", "3", cwd=tmp_path, env=ONE_THREAD), "--resume")
     assert_one_line_error(run_biolab("train", "foveation", str(tmp_path / "nope"), "-o",

@@ -14,7 +14,7 @@ the paper's Adam numbers), :mod:`~biolab.train.sweeps`, :mod:`~biolab.train.expe
 
 from __future__ import annotations
 
-from .config import DEFAULTS
+from .config import DEFAULTS, RECIPES
 
 # torch and zarr load on first use, so ``biolab --help`` and the other commands stay fast.
 _LAZY = {
@@ -24,7 +24,7 @@ _LAZY = {
     "MotorData": "motor", "fit_motor": "motor", "LimbData": "limb",
 }
 
-__all__ = ["DEFAULTS", *_LAZY]
+__all__ = ["DEFAULTS", "RECIPES", *_LAZY]
 
 
 def __getattr__(name):

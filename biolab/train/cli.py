@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from .config import COORDINATION_DEFAULTS, COORDINATION_LOSSES, DEFAULTS, LR_SCHEDULES, SCALE_NAMES, SWEEP_NAMES
+from .config import (COORDINATION_DEFAULTS, COORDINATION_LOSSES, DEFAULTS, LR_SCHEDULES, RECIPES, SCALE_NAMES,
+                     SWEEP_NAMES, TASK_RECIPES)
 
 
 def _net(args) -> dict | None:
@@ -51,12 +52,32 @@ def cmd_train(args) -> None:
     found = open_training_data(args.data, args.eye).attrs.get("format")
     if found != fmt:
         raise BiolabError(f"{args.data} is a {found} dataset, not {fmt}; make one with `{make}`")
-    net = _net(args) or {}
-    path = fit(args.data, args.output, eye=args.eye, net=net or None, epochs=args.epochs,
-               batch=args.batch, lr=args.lr, lr_decay=args.lr_decay, lr_schedule=args.lr_schedule, seed=args.seed,
-               patience=args.patience, device=args.device, resume=args.resume, procs=args.procs,
-               front=args.front, label_knee=args.label_knee, init_model=args.init)
+    path = fit(args.data, args.output, eye=args.eye, net=_net(args), lr_schedule=args.lr_schedule,
+               device=args.device, resume=args.resume, procs=args.procs, front=args.front, init_model=args.init,
+               **_recipe(args))
     print(f"best model: {path}")
+
+
+#: The options a recipe may set, each a ``fit`` keyword and a ``biolab train`` flag.
+_RECIPE_OPTIONS = ("epochs", "batch", "lr", "lr_decay", "patience", "seed", "label_knee")
+
+
+def _recipe(args) -> dict:
+    """``fit``'s keywords from the task's recipe and the flags given, which win. A warm start
+    (``--init``) brings its model's knee, so the recipe's is not applied to it."""
+    recipe = dict(RECIPES[args.recipe])
+    if args.init:
+        recipe.pop("label_knee", None)
+    given = {k: getattr(args, k) for k in _RECIPE_OPTIONS if getattr(args, k) is not None}
+    return {**recipe, **given}
+
+
+def _default(task: str, option: str) -> str:
+    """The help text's default of ``option``: one value, or one per recipe where the task's differ."""
+    values = {name: RECIPES[name].get(option, DEFAULTS.get(option, 0.0)) for name in TASK_RECIPES[task]}
+    if len(set(values.values())) == 1:
+        return f"default {next(iter(values.values()))}"
+    return "default " + ", ".join(f"{v} with --recipe {k}" for k, v in values.items())
 
 
 def _vision_task(tasks, name: str, help: str, synth: str) -> None:
@@ -65,26 +86,35 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
     t.add_argument("-o", "--output", required=True, metavar="OUT",
                    help="run folder: checkpoint.pt, model.pt (best), log.csv, val_mse.png")
     t.add_argument("--eye", choices=("left", "right"), default="left")
-    t.add_argument("--epochs", type=int, default=DEFAULTS["epochs"],
-                   help=f"most epochs; early stopping usually ends sooner (default {DEFAULTS['epochs']})")
-    t.add_argument("--batch", type=int, default=DEFAULTS["batch"], help="global batch size")
-    t.add_argument("--lr", type=float, default=DEFAULTS["lr"], help="Adam step size")
-    t.add_argument("--lr-decay", type=float, default=DEFAULTS["lr_decay"],
-                   help="Keras-style inverse-time decay per update, lr/(1+decay·t) (0: constant)")
+    recipes = TASK_RECIPES[name]
+    if len(recipes) > 1:
+        t.add_argument("--recipe", choices=recipes, default=recipes[0],
+                       help="lab: the measured recipe that meets the foveation bar (2° label knee, step size "
+                            "3e-4 decaying 1e-4 per update, 12 epochs); paper: the paper's (plain MSE, Adam "
+                            "reading B, early stopping); flags given override it (default lab)")
+    else:
+        t.set_defaults(recipe=recipes[0])
+    d = lambda option: _default(name, option)
+    t.add_argument("--epochs", type=int, help=f"most epochs; early stopping may end sooner ({d('epochs')})")
+    t.add_argument("--batch", type=int, help=f"global batch size ({d('batch')})")
+    t.add_argument("--lr", type=float, help=f"Adam step size ({d('lr')})")
+    t.add_argument("--lr-decay", type=float,
+                   help=f"Keras-style inverse-time decay per update, lr/(1+decay·t), 0: constant ({d('lr_decay')})")
     t.add_argument("--lr-schedule", choices=LR_SCHEDULES, default="inverse_time",
                    help="step-size schedule: inverse_time (with --lr-decay; default) or cosine to 0 over --epochs")
-    t.add_argument("--patience", type=int, default=DEFAULTS["patience"],
-                   help="epochs without non-negligible improvement before stopping")
+    t.add_argument("--patience", type=int,
+                   help=f"epochs without non-negligible improvement before stopping ({d('patience')})")
     t.add_argument("--net", action="append", metavar="KEY=VALUE",
                    help="network option: hidden=1000-500-250-100-50-25, activation=relu, init=he_normal")
     t.add_argument("--front", default="raw", metavar="NAME",
                    help="fixed stage before the network: raw ONV (the paper's), red_on, the "
                         "red-ON opponent channel (the cannon's red ball), or luminance (achromatic)")
-    t.add_argument("--label-knee", type=float, default=0.0, metavar="K",
-                   help="learn labels compressed as K·asinh(y/K), precise near 0 (0: plain MSE)")
+    t.add_argument("--label-knee", type=float, metavar="K",
+                   help=f"learn labels compressed as K·asinh(y/K), precise near 0; 0: plain MSE ({d('label_knee')}; "
+                        "with --init the model's own)")
     t.add_argument("--device", default="cpu", help="torch device: cpu, cuda, cuda:1, …")
     t.add_argument("--procs", type=int, default=1, help="local data-parallel processes (DDP, gloo on CPU)")
-    t.add_argument("--seed", type=int, default=DEFAULTS["seed"])
+    t.add_argument("--seed", type=int, help=f"seed of the split, order and initialisation ({d('seed')})")
     t.add_argument("--resume", action="store_true", help="continue the run in OUT from its last epoch")
     t.add_argument("--init", metavar="MODEL", default=None,
                    help="start from this model file's weights, scaling and architecture (fine-tuning, a DAgger "

@@ -34,6 +34,20 @@ DEFAULTS = dict(
     seed=0,
 )
 
+#: ``biolab train TASK --recipe NAME``: keyword arguments of :func:`biolab.train.fit` over its
+#: defaults (:data:`DEFAULTS`, which are the paper's: reading B, plain MSE, early stopping). ``fit``
+#: itself keeps the paper's defaults, so the API and the Section 7 sweeps reproduce the paper; the
+#: command line trains each task with its measured recipe unless ``--recipe paper`` is given.
+#: ``lab`` is the foveation recipe that meets the foveation bar (median <= 0.5 deg after 3 saccades,
+#: docs/foveation_eval.md): a 2 deg label knee (the validation MSE then weighs the fovea, where the
+#: closed loop converges, instead of the far periphery's errors of tens of degrees), a smaller step
+#: size with a faster inverse-time decay, and 12 epochs (on 300k pairs the best epoch was 10; the
+#: paper's plain MSE, on the same pairs, reached 1.00 deg).
+RECIPES = {"paper": {}, "lab": {"lr": 3e-4, "lr_decay": 1e-4, "label_knee": 2.0, "epochs": 12}}
+#: The recipes each vision task's command offers, its default first. Limb vision labels are
+#: metres, where a knee of degrees means nothing, so it trains the paper's way.
+TASK_RECIPES = {"foveation": ("lab", "paper"), "limb": ("paper",)}
+
 #: The paper's Section 7 sweeps (:mod:`biolab.train.sweeps`) and the scales they run at.
 SWEEP_NAMES = ("shape", "depth", "width", "learning_rate", "initialisation", "activation")
 SCALE_NAMES = ("tiny", "reduced", "full")
