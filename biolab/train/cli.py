@@ -89,9 +89,10 @@ def _vision_task(tasks, name: str, help: str, synth: str) -> None:
     recipes = TASK_RECIPES[name]
     if len(recipes) > 1:
         t.add_argument("--recipe", choices=recipes, default=recipes[0],
-                       help="lab: the measured recipe that meets the foveation bar (2° label knee, step size "
-                            "3e-4 decaying 1e-4 per update, 12 epochs); paper: the paper's (plain MSE, Adam "
-                            "reading B, early stopping); flags given override it (default lab)")
+                       help="lab: the measured recipe that meets the foveation bar ("
+                            + ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in RECIPES["lab"].items())
+                            + "); paper: the paper's (plain MSE, Adam reading B, early stopping); flags given "
+                            f"override it (default {recipes[0]})")
     else:
         t.set_defaults(recipe=recipes[0])
     d = lambda option: _default(name, option)
