@@ -488,8 +488,7 @@ class BallTracker:
         hit = triangulate(origins, directions)
         if hit is not None:
             sized = np.isfinite(distances)
-            if sized.any() and np.any(np.linalg.norm(hit[0] - origins[sized], axis=1)
-                                      < SIZE_AGREEMENT * distances[sized]):
+            if np.any(np.linalg.norm(hit[0] - origins[sized], axis=1) < SIZE_AGREEMENT * distances[sized]):
                 hit = None
         if hit is not None:
             distance = max(float(np.linalg.norm(hit[0] - origins.mean(axis=0))), 0.2)
