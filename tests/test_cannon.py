@@ -482,6 +482,73 @@ def test_a_limb_is_sent_only_for_a_sure_point_in_reach_and_a_passed_plan_is_made
     assert not frozen(near, 1.0 + STALE_S + 0.01)
 
 
+def test_a_limb_whose_aim_leaves_its_reach_hands_the_ball_over_to_one_the_rule_sends(body):
+    from biolab.cannon import CannonLoop, Workspace, plan
+    from biolab.cannon.intercept import GAP_SLACK_M
+    from biolab.cannon.loop import HANDOVER_GAP_M, _Flight
+
+    class Low:   # a sure flight along -y → +y at 1 m/s, 0.3 m up (a ball aimed at a leg)
+        ready = True
+
+        def predict(self, times):
+            t = np.asarray(times, float)
+            return np.stack([np.full_like(t, 0.2), -1.0 + t, np.full_like(t, 0.3)], axis=1)
+
+        def spread(self, time):
+            return 0.01
+
+    loop = CannonLoop(None, None, seed=0, body=body)
+    loop.ready()
+    d = body.data
+    reached = np.array([[0.2, -0.5, 0.3]])
+    loop.workspaces = {"left_arm": Workspace(reached + [0.0, 0.0, 0.5]), "left_leg": Workspace(reached)}
+    effectors = loop._effectors()
+    arm = body.group("left_arm").actuators
+    flight = _Flight(None, None, 0.0, np.zeros(3), Low(), 0.0, None, limb="left_arm")
+    kept = plan(flight.tracker, 0.0, loop.workspaces, 0.0, effectors, keep="left_arm")
+    assert 0.5 - 0.01 <= kept.distance <= 0.5 + GAP_SLACK_M and kept.distance > HANDOVER_GAP_M
+    d.ctrl[arm] = 0.7                                   # the arm on its way
+    free = loop._hand_over(flight, 0.1, kept)
+    assert free.complex == "left_leg" and free.distance <= GAP_SLACK_M
+    assert flight.limb is None and flight.handed_from == "left_arm" and flight.handover_time == 0.1
+    assert np.array_equal(d.ctrl[arm], loop.hold["left_arm"]) and not np.isfinite(flight.closest)
+    # the rule, free to choose, sends the same limb, or a limb it is not yet sure of: the limb keeps it
+    for spaces, spread in (({"left_arm": Workspace(reached), "left_leg": Workspace(reached + 0.4)}, 0.01),
+                           (dict(loop.workspaces), 1.0)):
+        loop.workspaces = spaces
+        flight = _Flight(None, None, 0.0, np.zeros(3), Low(), 0.0, None, limb="left_arm")
+        flight.tracker.spread = lambda time, s=spread: s
+        assert loop._hand_over(flight, 0.1, kept) is kept and flight.limb == "left_arm" and not flight.handed_from
+
+
+def test_the_loop_hands_over_once_when_the_kept_aim_leaves_its_reach(body, monkeypatch):
+    """The frame's wiring: a kept plan beyond HANDOVER_GAP_M for HANDOVER_AFTER_S asks the free
+    rule, once a shot."""
+    from dataclasses import replace
+
+    import biolab.cannon.loop as loop_module
+    from biolab.cannon import CannonLoop
+    from biolab.cannon.loop import HANDOVER_AFTER_S, HANDOVER_GAP_M
+
+    real, kept, asked = loop_module.plan, [], []
+
+    def drifting(tracker, now, spaces, eyes_y, effectors, keep=None):
+        p = real(tracker, now, spaces, eyes_y, effectors, keep=keep)
+        if p is not None and keep is not None:     # every kept aim drifts out of reach
+            kept.append(now)
+            return replace(p, distance=HANDOVER_GAP_M + 0.01)
+        if p is not None and kept:                 # the free rule, asked after a limb was sent
+            asked.append(now)
+            return replace(p, complex="left_leg" if p.complex != "left_leg" else "right_leg")
+        return p
+
+    monkeypatch.setattr(loop_module, "plan", drifting)
+    result = CannonLoop(None, None, seed=0, body=body).shoot(0)
+    assert len(asked) == 1 and len(kept) > 1 and result.handed_from and result.handed_from != result.limb
+    assert result.handover_time == asked[0] == result.plan_time
+    assert asked[0] == pytest.approx(kept[0] + HANDOVER_AFTER_S)     # beyond reach on three frames
+
+
 def test_shots_are_reproducible_and_fly_through_their_point(body):
     from biolab.cannon import AIM_SHARES, draw_shot
 

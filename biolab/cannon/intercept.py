@@ -17,8 +17,10 @@ passed the eyes' plane:
    26 with the least speed);
 3. the complex aims its end effector at that point, timed to be there when the ball is.
 
-The rule runs every vision frame; the choice of complex is kept once made (a limb that has set
-off does not hand over), while its aim point follows the improving prediction.
+The rule runs every vision frame; the choice of complex is kept once made, while its aim point
+follows the improving prediction, but for one hand-over a shot: when the prediction carries the
+kept limb's aim point beyond its reach and the rule, free to choose again, sends another limb
+(:data:`biolab.cannon.loop.HANDOVER_GAP_M`).
 """
 
 from __future__ import annotations

@@ -34,15 +34,16 @@ below the balls). The cannon fires shot ``k``
    :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival) and the point
    is within the limb's reach (:data:`COMMIT_GAP_M`; :func:`commits`): a limb chosen on the
    first frames' guess of a far ball's depth is often the wrong one, and the choice is
-   kept; the limb's end effector follows a minimum-jerk path there, timed to arrive with the
-   ball, which is re-planned when the aim point moves by more than :data:`REPLAN_M`, from the
-   path's own position, velocity and acceleration (a re-plan from rest would stop the hand at
-   every new estimate). In the last :data:`FREEZE_S` before the arrival the interception
-   *time* is kept and the *point* follows the tracker's prediction for that time: the nearer
-   the ball, the sharper the prediction (a centimetre at 1 m, tens of centimetres at 2 m), and
-   this late correction is what brings the aim point's median error from 4 cm to 1 cm. A plan
-   whose time has passed by :data:`STALE_S` with the ball still in flight was made on a wrong
-   fit: it is made again (:func:`frozen`).
+   kept, but for one hand-over a shot when the prediction carries its aim point beyond its reach
+   (:data:`HANDOVER_GAP_M`, :meth:`CannonLoop._hand_over`); the limb's end effector follows a
+   minimum-jerk path there, timed to arrive with the ball, which is re-planned when the aim
+   point moves by more than :data:`REPLAN_M`, from the path's own position, velocity and
+   acceleration (a re-plan from rest would stop the hand at every new estimate). In the last
+   :data:`FREEZE_S` before the arrival the interception *time* is kept and the *point* follows
+   the tracker's prediction for that time: the nearer the ball, the sharper the prediction (a
+   centimetre at 1 m, tens of centimetres at 2 m), and this late correction is what brings the
+   aim point's median error from 4 cm to 1 cm. A plan whose time has passed by :data:`STALE_S`
+   with the ball still in flight was made on a wrong fit: it is made again (:func:`frozen`).
 
 Between frames the chosen limb's muscles get the motor teacher's activations
 (:class:`biolab.control.Teacher`: inverse dynamics and static optimisation), or its voluntary
@@ -140,6 +141,17 @@ COMMIT_LATE_SPREAD_M = 0.25
 #: late limit) whose depth put the ball's crossing of the eyes' plane 0.17 s ahead, 2 m up and
 #: 2.4 m away. The leg went for it, was held to that time, and missed (docs/cannon.md).
 COMMIT_GAP_M = 0.3
+#: A limb already sent hands the ball over to another, once a shot, when the prediction keeps its
+#: aim point this far beyond its reach (reach gap, m) and the rule, free to choose again, sends
+#: another limb that commits (:meth:`CannonLoop._hand_over`). No catch of the 500 shots of five
+#: seeds had a flight that came farther than 17.3 cm from its limb's workspace; the three
+#: largest misses there were balls aimed at a leg that an arm was sent for on an early fit,
+#: whose aim drifted 0.22-0.46 m out of the arm's reach while the leg's gap fell to 4-14 cm
+#: with 0.4-0.5 s to go (docs/cannon.md, "Handing the ball over").
+HANDOVER_GAP_M = 0.2
+#: ... for this long (s): on one frame's fit a leg just sent (seed 5's shot 12) looked 23 cm out of
+#: reach, handed the ball to an arm, and the next frames put it back within the leg's reach.
+HANDOVER_AFTER_S = 0.04
 #: A plan whose interception time passed this long ago (s) while the ball still flies was made on
 #: a wrong fit, and is made again from the tracker's prediction now (a frozen plan would keep
 #: aiming at where the ball was at that past time).
@@ -238,6 +250,10 @@ class ShotResult:
     #: shot (MuJoCo's ``mj_geomDistance``; 0 once they touch): how near a miss came. NaN with no
     #: limb sent, or the end effector never within :data:`CLEARANCE_WITHIN_M` of the ball.
     clearance: float = float("nan")
+    #: The limb first sent when it handed the ball over to ``limb`` (:data:`HANDOVER_GAP_M`), and
+    #: when (s since launch); ``""`` and NaN when it kept it, and in runs made before this field.
+    handed_from: str = ""
+    handover_time: float = float("nan")
     stages: dict = field(default_factory=dict, repr=False)
     frames: list = field(default_factory=list, repr=False)
 
@@ -602,6 +618,12 @@ class CannonLoop:
                 p = replace(f.aim, point=point, distance=float(self.workspaces[f.limb].gap(point[None])[0]))
             else:
                 p = plan(f.tracker, t, self.workspaces, f.eyes_y, self._effectors(), keep=f.limb)
+                if p is None or f.limb is None or p.distance <= HANDOVER_GAP_M:
+                    f.beyond_since = np.nan
+                else:
+                    f.beyond_since = t if np.isnan(f.beyond_since) else f.beyond_since
+                    if not f.handed_from and t - f.beyond_since >= HANDOVER_AFTER_S - 1e-9:
+                        p = self._hand_over(f, t, p)
             if p is not None and f.limb is None and not commits(p, f.tracker.spread(p.time), t):
                 p = None              # not sure enough yet where the ball goes, or out of reach: wait
             if p is not None:
@@ -622,6 +644,18 @@ class CannonLoop:
         f.stages["tracking"] += clock() - tic
         if self.recorder is not None:
             self.recorder(self, f.shot, t, onv)
+
+    def _hand_over(self, f: "_Flight", t: float, kept):
+        """The rule's free choice at ``t`` when it sends another limb than ``f.limb`` and commits to
+        it (:data:`HANDOVER_GAP_M`): the limb sent is released to its holding activations and
+        ``f.limb`` cleared, so the frame sends the new one. Otherwise the ``kept`` plan."""
+        free = plan(f.tracker, t, self.workspaces, f.eyes_y, self._effectors())
+        if free is None or free.complex == f.limb or not commits(free, f.tracker.spread(free.time), t):
+            return kept
+        self.body.data.ctrl[self.body.group(f.limb).actuators] = self.hold[f.limb]
+        f.handed_from, f.handover_time, f.limb = f.limb, t, None
+        f.closest, f.clearance, f.path_error = np.inf, np.inf, np.nan      # measured for the new limb
+        return free
 
     def _effectors(self) -> dict:
         """Each limb's end effector position now (world, m)."""
@@ -729,6 +763,7 @@ class CannonLoop:
             head_lag=float(np.mean([x.head_lag for x in f.frames])), effort=float(np.mean(f.effort)),
             sim_time=float(d.time - f.t_launch), wall_time=wall, path_error=f.path_error,
             clearance=0.0 if intercepted else (f.clearance if np.isfinite(f.clearance) else np.nan),
+            handed_from=f.handed_from, handover_time=f.handover_time,
             stages=dict(f.stages), frames=f.frames)
 
     def _log(self, f: "_Flight", t: float, eyes, delta, triangulated: bool, cues=None) -> FrameLog:
@@ -768,6 +803,9 @@ class _Flight:
     eyes_y: float
     rng: np.random.Generator
     limb: str | None = None
+    handed_from: str = ""
+    handover_time: float = np.nan
+    beyond_since: float = np.nan        # since when the limb's aim point is beyond HANDOVER_GAP_M
     depth: float | None = None
     path: object = None
     path_t0: float = 0.0

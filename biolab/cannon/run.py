@@ -75,6 +75,8 @@ class CannonReport:
             "bar": BAR, "bar_met": bool(len(r) >= 100 and hits.mean() >= BAR),
             "per_aim": per_aim, "touched": touched,
             "limb_matches_aim": float(np.mean([s.limb == s.aim for s in r])),
+            # shots whose first limb handed the ball over to another (biolab.cannon.loop.HANDOVER_GAP_M)
+            "handed_over": int(sum(bool(s.handed_from) for s in r)),
             "foveation_error_deg_median_by_time": err,
             "foveation_error_deg_median": _median([s.foveation_error for s in r]),
             "saccade_latency_s_median": _median([s.saccade_latency for s in r]),
@@ -84,7 +86,8 @@ class CannonReport:
             "path_error_m_median": _median([s.path_error for s in r]),
             # a miss split into seeing (the plan's point off the ball) and doing (the limb off its plan)
             "missed": [{"index": s.index, "limb": s.limb, "touched": s.touched, "aim_error_m": s.aim_error,
-                        "path_error_m": s.path_error, "clearance_m": s.clearance} for s in r if not s.intercepted],
+                        "path_error_m": s.path_error, "clearance_m": s.clearance, "handed_from": s.handed_from}
+                       for s in r if not s.intercepted],
             # the tracker's error of the ball now, over the frames where it is ready
             "track_error_m_median": _median([f.track_error for s in r for f in s.frames]),
             **_limb_vision(r),
