@@ -593,7 +593,7 @@ def test_perfect_eyes_intercept(body):
         CannonLoop(object(), None, body=body)
 
 
-def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
+def test_run_writes_resumes_and_records(tmp_path, tiny_models, body, monkeypatch):
     """The real networks' path (tiny models): files, resume after a cut line, video, config guard."""
     from PIL import Image
 
@@ -640,6 +640,14 @@ def test_run_writes_resumes_and_records(tmp_path, tiny_models, body):
     assert len(digests) == 2 and digests[0] != digests[1]
     with pytest.raises(BiolabError, match="another configuration"):
         run_cannon(loop, 3, out, progress=False, models=tiny_models[::-1])
+    # so is the same loop under another rule (an older lab's run): the rule's constant is recorded
+    import biolab.cannon.loop as loop_module
+
+    assert json.loads((out / "config.json").read_text())["rules"]["loop.HANDOVER_GAP_M"] == loop_module.HANDOVER_GAP_M
+    with monkeypatch.context() as patch:
+        patch.setattr(loop_module, "HANDOVER_GAP_M", 0.3)
+        with pytest.raises(BiolabError, match="another configuration"):
+            run_cannon(loop, 3, out, progress=False, models=tiny_models)
     # the main job's way (other_run="move"): the other run is kept aside whole, and a new one starts
     before = {p.name: p.read_bytes() for p in out.iterdir()}
     moved = run_cannon(other, 1, out, progress=False, models=tiny_models, other_run="move")

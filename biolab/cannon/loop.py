@@ -79,6 +79,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import asdict, dataclass, field, replace
+from functools import lru_cache
 from typing import NamedTuple
 
 import mujoco
@@ -473,7 +474,8 @@ class CannonLoop:
                 **({"reflexes": self.reflexes} if self.reflexes else {}),
                 **({"limb_vision": sorted(f"{c} ({e})" for e, c in self.foveation.limb_vision.keys),
                     "limb_vision_lag": self.limb_vision_lag}
-                   if self.foveation.limb_vision is not None else {})}
+                   if self.foveation.limb_vision is not None else {}),
+                "rules": rules()}
 
     @property
     def reflexes(self) -> list[str]:
@@ -833,6 +835,45 @@ def _angle(a: np.ndarray, b: np.ndarray) -> float:
     from ..control.teacher import cross3
 
     return float(np.degrees(np.arctan2(np.linalg.norm(cross3(a, b)), a @ b)))
+
+
+#: Module constants that say how the loop runs, not what it decides: left out of :func:`rules`.
+_NOT_RULES = {"STAGES", "DEFAULTS", "LOOP_DRJIT_THREADS", "STACK_THREADS"}
+
+
+def rules() -> dict:
+    """The constants the loop decides by (``module.NAME`` → value: the tracker's, the familiar-size
+    cue's, the interception rule's and this module's thresholds), part of a run's configuration:
+    a run made under other rules (an older lab, a constant changed by hand) is not resumed as
+    this one's, so ``biolab demo`` shows what the lab's own code does."""
+    import sys
+
+    from . import familiar_size, intercept, perception
+
+    out = {}
+    for module in (perception, familiar_size, intercept, sys.modules[__name__]):
+        name = module.__name__.rsplit(".", 1)[-1]
+        for key in _own_constants(module.__name__):
+            value = getattr(module, key)
+            if isinstance(value, (int, float, tuple, dict)):
+                out[f"{name}.{key}"] = value
+    return out
+
+
+@lru_cache(maxsize=None)
+def _own_constants(module_name: str) -> tuple[str, ...]:
+    """The upper-case names a module assigns at its top level (not those it imports), bar
+    :data:`_NOT_RULES`."""
+    import ast
+    import inspect
+    import sys
+
+    names = set()
+    for node in ast.parse(inspect.getsource(sys.modules[module_name])).body:
+        targets = node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
+        for target in targets:
+            names.update(t.id for t in ast.walk(target) if isinstance(t, ast.Name))
+    return tuple(sorted(n for n in names if n.isupper() and n not in _NOT_RULES))
 
 
 def eye_params(model) -> dict:
