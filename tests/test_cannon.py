@@ -439,7 +439,7 @@ def test_lead_carries_the_gaze_along_the_predicted_flight():
 
 def test_plan_takes_the_reached_point_that_needs_the_least_speed():
     from biolab.cannon import Workspace, plan
-    from biolab.cannon.intercept import GAP_SLACK_M
+    from biolab.cannon.intercept import FRONT_M, GAP_SLACK_M
 
     class Straight:   # a flight along -y → +y at 1 m/s, height 1 m
         def predict(self, times):
@@ -459,6 +459,10 @@ def test_plan_takes_the_reached_point_that_needs_the_least_speed():
     kept = plan(Straight(), 0.0, spaces, eyes_y=0.1, effectors={"right_leg": [0.0, -0.8, 0.5]}, keep="right_leg")
     assert kept.complex == "right_leg" and 0.5 - 0.01 <= kept.distance <= 0.5 + GAP_SLACK_M
     assert plan(Straight(), 2.0, spaces, eyes_y=0.1, effectors={}) is None      # the ball has passed the eyes
+    # a reached point within FRONT_M of the eyes' plane is not met there: the flight stops short of it
+    beside = {"left_arm": Workspace(np.array([[0.0, 0.05, 1.0]]))}
+    p = plan(Straight(), 0.0, beside, eyes_y=0.1, effectors={"left_arm": [0.0, 0.05, 1.0]})
+    assert p.point[1] <= 0.1 - FRONT_M + 1e-9 and p.distance == pytest.approx(0.05 - (0.1 - FRONT_M), abs=0.015)
 
 
 def test_a_limb_is_sent_only_for_a_sure_point_in_reach_and_a_passed_plan_is_made_again():

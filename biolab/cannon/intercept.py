@@ -4,8 +4,8 @@ Each complex (left and right arm, left and right leg) has a *workspace*: its end
 positions in :data:`WORKSPACE_DRAWS` random reachable postures (the postures of the reaching
 trials and of the cannon's aim points, :func:`biolab.control.sample_posture`, fixed seed). A
 point's *reach gap* for a complex is its distance to the nearest of those positions. Given the
-tracker's predicted flight, from :data:`MIN_LEAD_S` ahead (a reach needs time) until it has
-passed the eyes' plane:
+tracker's predicted flight, from :data:`MIN_LEAD_S` ahead (a reach needs time) until it comes
+within :data:`FRONT_M` of the eyes' plane:
 
 1. the points each complex reaches about as surely as the best (reach gap within
    :data:`GAP_SLACK_M` of the smallest of all) are candidates;
@@ -37,6 +37,12 @@ WORKSPACE_DRAWS = 48
 GAP_SLACK_M = 0.05
 #: Shortest time ahead (s) for an interception point.
 MIN_LEAD_S = 0.15
+#: Interception points lie at least this far in front of the eyes (m, along the facing -y), as
+#: the cannon's aimed points do (:data:`biolab.cannon.shots.FRONT_M`): the rule once took the
+#: flight until it crossed the eyes' plane, and sent arms to points beside the shoulders, 3-12 cm
+#: in front of it, where they lagged their plans by 9-13 cm (docs/cannon.md, "Meeting the ball in
+#: front, and eyes that both lost it").
+FRONT_M = 0.15
 #: Prediction horizon (s) and its step.
 HORIZON_S, STEP_S = 1.5, 0.01
 
@@ -99,7 +105,8 @@ def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, effec
     spaces:
         :func:`workspaces`.
     eyes_y:
-        World y of the eyes: the human faces -y; the flight is considered until it passes this plane.
+        World y of the eyes: the human faces -y; the flight is considered until it comes within
+        :data:`FRONT_M` of this plane.
     effectors:
         Each complex's end-effector position now (world, m); the complexes of ``spaces`` at least.
     keep:
@@ -108,11 +115,11 @@ def plan(tracker, now: float, spaces: dict[str, Workspace], eyes_y: float, effec
     Returns
     -------
     Plan or None
-        None when no predicted point lies ahead in time and in front of the eyes.
+        None when no predicted point lies ahead in time and :data:`FRONT_M` in front of the eyes.
     """
     times = now + MIN_LEAD_S + np.arange(0.0, HORIZON_S, STEP_S)
     path = tracker.predict(times)
-    past = np.flatnonzero(path[:, 1] >= eyes_y)
+    past = np.flatnonzero(path[:, 1] >= eyes_y - FRONT_M)
     end = past[0] if len(past) else len(path)
     if end == 0:
         return None

@@ -29,7 +29,8 @@ below the balls). The cannon fires shot ``k``
    often crosses the other's a few centimetres before the face, a depth that kept it lost);
    once the flight is sure, each eye's rotation also leads the ball to where it will be at the
    next frame (pursuit);
-4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point, once
+4. the interception rule (:mod:`biolab.cannon.intercept`) picks a limb and an aim point (at
+   least :data:`~biolab.cannon.intercept.FRONT_M` in front of the eyes), once
    the tracker is sure enough of it (standard error below :data:`COMMIT_SPREAD_M`, or
    :data:`COMMIT_LATE_SPREAD_M` within :data:`COMMIT_LATEST_S` of the arrival) and the point
    is within the limb's reach (:data:`COMMIT_GAP_M`; :func:`commits`): a limb chosen on the
@@ -147,7 +148,7 @@ COMMIT_GAP_M = 0.3
 #: another limb that commits (:meth:`CannonLoop._hand_over`). No catch of the 500 shots of five
 #: seeds had a flight that came farther than 17.3 cm from its limb's workspace; the three
 #: largest misses there were balls aimed at a leg that an arm was sent for on an early fit,
-#: whose aim drifted 0.22-0.46 m out of the arm's reach while the leg's gap fell to 4-14 cm
+#: whose aim drifted 0.28-0.48 m out of the arm's reach while the leg's gap fell to 4-10 cm
 #: with 0.4-0.5 s to go (docs/cannon.md, "Handing the ball over").
 HANDOVER_GAP_M = 0.2
 #: ... for this long (s): on one frame's fit a leg just sent (seed 5's shot 12) looked 23 cm out of

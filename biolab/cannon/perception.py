@@ -258,12 +258,7 @@ class OracleFoveation:
         flying = self.body.cannon.in_flight()
         if not flying:
             return np.zeros((2, 2))
-        target = d.xpos[flying[0].body]
-        out = np.empty((2, 2))
-        for e, eye in enumerate(self.body.eyes()):
-            theta, phi = eye.angles_to(target)
-            out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
-        return out
+        return look_at(self.body.eyes(), d.xpos[flying[0].body])
 
 
 def _check_shared(foveation, limb_models) -> None:
@@ -359,6 +354,16 @@ def yoke(eyes, delta: np.ndarray, origins: np.ndarray, directions: np.ndarray, d
     theta, phi = eyes[lost].angles_to(origins[kept] + depth * directions[kept])
     out = np.array(delta, dtype=float)
     out[lost] = (theta - eyes[lost].theta + 180.0) % 360.0 - 180.0, phi - eyes[lost].phi
+    return out
+
+
+def look_at(eyes, point: np.ndarray) -> np.ndarray:
+    """(2, 2) rotations (deg) that turn each eye's gaze onto ``point`` (world, m), each azimuth
+    the short way round: the exact saccades of :class:`OracleFoveation`."""
+    out = np.empty((2, 2))
+    for e, eye in enumerate(eyes):
+        theta, phi = eye.angles_to(point)
+        out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
     return out
 
 
