@@ -351,16 +351,15 @@ def yoke(eyes, delta: np.ndarray, origins: np.ndarray, directions: np.ndarray, d
     lost = 1 - kept
     if not red[lost] < LOST_RED_SHARE * red[kept]:
         return delta
-    theta, phi = eyes[lost].angles_to(origins[kept] + depth * directions[kept])
     out = np.array(delta, dtype=float)
-    out[lost] = (theta - eyes[lost].theta + 180.0) % 360.0 - 180.0, phi - eyes[lost].phi
+    out[lost] = look_at([eyes[lost]], origins[kept] + depth * directions[kept])[0]
     return out
 
 
 def look_at(eyes, point: np.ndarray) -> np.ndarray:
-    """(2, 2) rotations (deg) that turn each eye's gaze onto ``point`` (world, m), each azimuth
-    the short way round: the exact saccades of :class:`OracleFoveation`."""
-    out = np.empty((2, 2))
+    """(n, 2) rotations (deg) that turn each of ``eyes`` onto ``point`` (world, m), each azimuth
+    the short way round: the exact saccades of :class:`OracleFoveation`, a lost eye's in :func:`yoke`."""
+    out = np.empty((len(eyes), 2))
     for e, eye in enumerate(eyes):
         theta, phi = eye.angles_to(point)
         out[e] = (theta - eye.theta + 180.0) % 360.0 - 180.0, phi - eye.phi
