@@ -41,7 +41,7 @@ MIN_LEAD_S = 0.15
 #: the cannon's aimed points do (:data:`biolab.cannon.shots.FRONT_M`): the rule once took the
 #: flight until it crossed the eyes' plane, and sent arms to points beside the shoulders, 3-12 cm
 #: in front of it, where they lagged their plans by 9-13 cm (docs/cannon.md, "Meeting the ball in
-#: front, and eyes that both lost it").
+#: front").
 FRONT_M = 0.15
 #: Prediction horizon (s) and its step.
 HORIZON_S, STEP_S = 1.5, 0.01

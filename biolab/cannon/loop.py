@@ -624,7 +624,8 @@ class CannonLoop:
                 if p is None or f.limb is None or p.distance <= HANDOVER_GAP_M:
                     f.beyond_since = np.nan
                 else:
-                    f.beyond_since = t if np.isnan(f.beyond_since) else f.beyond_since
+                    if np.isnan(f.beyond_since):
+                        f.beyond_since = t
                     if not f.handed_from and t - f.beyond_since >= HANDOVER_AFTER_S - 1e-9:
                         p = self._hand_over(f, t, p)
             if p is not None and f.limb is None and not commits(p, f.tracker.spread(p.time), t):
